@@ -1,0 +1,115 @@
+"""Scripted pinch grasps: joint-space waypoints for grasping an object with privileged state.
+
+The grasp is the one the grasp probe found reliable (`shared/DESIGN.md`): palm down, the thumb pad
+pinching against the index and middle pads, the pinch axis horizontal; the hand closes to
+`squeeze_m` narrower than the object so that the capped servo torque sets the grip force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.kinematics import align_rotation, pinch_posture, solve_arm_ik
+from vihateleop_envs.robot import ArmHand
+
+
+class GraspPlanningError(ViHaTeleopError):
+    """No arm posture reaches the requested grasp."""
+
+
+@dataclass(frozen=True)
+class PinchGraspPlan:
+    """Joint vectors (23,) of one arm-hand, in the order they are visited."""
+
+    pregrasp: np.ndarray
+    """Hand open, `approach_height_m` above the grasp."""
+    open_at_object: np.ndarray
+    closed: np.ndarray
+    lifted: np.ndarray
+
+
+def plan_pinch_grasp(
+    model: mujoco.MjModel,
+    robot: ArmHand,
+    centre_m: np.ndarray,
+    width_m: float,
+    *,
+    axis_world: np.ndarray = np.array([0.0, 1.0, 0.0]),
+    squeeze_m: float = 0.02,
+    open_margin_m: float = 0.03,
+    approach_height_m: float = 0.10,
+    lift_m: float = 0.10,
+    q_start: np.ndarray | None = None,
+) -> PinchGraspPlan:
+    """Waypoints to pinch an object of width `width_m` (along `axis_world`) centred at `centre_m`.
+
+    Args:
+        centre_m: where the pinch centre (midway between the pads) goes, world frame.
+        axis_world: horizontal direction from the thumb pad to the finger pads.
+        q_start: joint vector to start the IK from (default: home).
+
+    Raises:
+        GraspPlanningError: when an IK solve does not converge.
+    """
+    centre = np.asarray(centre_m, dtype=float)
+    axis = np.asarray(axis_world, dtype=float)
+    axis /= np.linalg.norm(axis)
+    scratch = mujoco.MjData(model)
+    open_pose = pinch_posture(model, robot, width_m + open_margin_m, scratch=scratch)
+    closed_pose = pinch_posture(model, robot, max(width_m - squeeze_m, 0.005), q_init=open_pose.q_hand, scratch=scratch)
+    R = align_rotation(
+        [(open_pose.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0]))], [1.0, 0.3]
+    )
+    q = np.asarray(q_start, float).copy() if q_start is not None else robot.home()
+
+    def reach(height: float, hand: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
+        flange_target = centre + np.array([0.0, 0.0, height]) - R @ open_pose.centre_flange_m
+        seed = np.concatenate([q_seed[:7], hand])
+        ik = solve_arm_ik(model, robot, seed, robot.flange_site_id, flange_target, R, scratch=scratch)
+        if not ik.success:
+            raise GraspPlanningError(
+                f"no arm posture puts the pinch at {np.round(centre + [0, 0, height], 3).tolist()} "
+                f"(residual {ik.pos_err_m * 1000:.1f} mm, {np.degrees(ik.rot_err_rad):.1f} deg)"
+            )
+        return np.concatenate([ik.q_arm, hand])
+
+    pregrasp = reach(approach_height_m, open_pose.q_hand, q)
+    at_object = reach(0.0, open_pose.q_hand, pregrasp)
+    lifted = reach(lift_m, closed_pose.q_hand, at_object)
+    closed = np.concatenate([at_object[:7], closed_pose.q_hand])
+    return PinchGraspPlan(pregrasp=pregrasp, open_at_object=at_object, closed=closed, lifted=lifted)
+
+
+def run_joint_trajectory(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    robot: ArmHand,
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    duration_s: float,
+    control_dt_s: float = 0.05,
+) -> None:
+    """Step the physics while the joint targets move linearly from `q_from` to `q_to`."""
+    n_substeps = round(control_dt_s / model.opt.timestep)
+    steps = max(1, round(duration_s / control_dt_s))
+    for k in range(1, steps + 1):
+        alpha = k / steps
+        robot.apply_targets(data, (1 - alpha) * np.asarray(q_from) + alpha * np.asarray(q_to))
+        mujoco.mj_step(model, data, nstep=n_substeps)
+
+
+def execute_pinch_grasp(
+    model: mujoco.MjModel, data: mujoco.MjData, robot: ArmHand, plan: PinchGraspPlan, hold_s: float = 0.5
+) -> None:
+    """Teleport to the pregrasp, descend, close, lift and hold (physics throughout but the start)."""
+    robot.set_joint_positions(model, data, plan.pregrasp)
+    mujoco.mj_forward(model, data)
+    run_joint_trajectory(model, data, robot, plan.pregrasp, plan.open_at_object, 1.5)
+    run_joint_trajectory(model, data, robot, plan.open_at_object, plan.closed, 1.0)
+    run_joint_trajectory(model, data, robot, plan.closed, plan.closed, 0.5)
+    run_joint_trajectory(model, data, robot, plan.closed, plan.lifted, 1.5)
+    run_joint_trajectory(model, data, robot, plan.lifted, plan.lifted, hold_s)
