@@ -124,13 +124,14 @@ class PointCloudCamera:
             _Layer(groups=(GROUP_RAY_PROXY,), stride=robot_stride),
         ]
         visible = model.geom_rgba[:, 3] > 0
-        self._layer_geoms = [
-            np.array(
-                [g for g in np.flatnonzero(visible & np.isin(model.geom_group, layer.groups)) if g not in background],
-                dtype=np.int64,
-            )
-            for layer in self._layers
-        ]
+        candidates, candidate_layer = [], []
+        for k, layer in enumerate(self._layers):
+            for g in np.flatnonzero(visible & np.isin(model.geom_group, layer.groups)):
+                if g not in background:
+                    candidates.append(g)
+                    candidate_layer.append(k)
+        self._candidates = np.asarray(candidates, dtype=np.int64)
+        self._candidate_layer = np.asarray(candidate_layer, dtype=np.int64)
         self._geomgroup = np.zeros(6, np.uint8)
         self._geomgroup[[g for layer in self._layers for g in layer.groups]] = 1
         self._lattice = []
@@ -138,7 +139,10 @@ class PointCloudCamera:
             lattice = np.zeros((rows, cols), bool)
             lattice[layer.stride // 2 :: layer.stride, layer.stride // 2 :: layer.stride] = True
             self._lattice.append(lattice)
-        self._corner_signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        self._corner_unit = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+        self._rect_max = np.array([rows, rows, cols, cols])
+        all_rows, all_cols = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+        self._all_rows, self._all_cols = all_rows.ravel(), all_cols.ravel()
         self.last_num_rays = 0
         self.last_num_cropped = 0
 
@@ -146,21 +150,21 @@ class PointCloudCamera:
         """Camera position and rotation (columns: camera x, y, z) in the world frame."""
         return data.cam_xpos[self.camera_id].copy(), data.cam_xmat[self.camera_id].reshape(3, 3).copy()
 
-    def _rects(self, data: mujoco.MjData, geoms: np.ndarray) -> np.ndarray:
-        """Grid-pixel rectangles [r0, r1) x [c0, c1), (G', 4) int, covering the geoms' world AABBs
-        intersected with the crop box (empty intersections dropped); a box reaching behind the
-        camera covers the whole grid."""
+    def _rects(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Grid-pixel rectangles [r0, r1) x [c0, c1), (G', 4) int, covering the candidate geoms'
+        world AABBs intersected with the crop box (empty intersections dropped), and the layer of
+        each; a box reaching behind the camera covers the whole grid."""
         rows, cols = self.grid_shape
+        geoms = self._candidates
         aabb = self._model.geom_aabb[geoms]  # (G, 6): centre, half-size in the geom frame
         R = data.geom_xmat[geoms].reshape(-1, 3, 3)
         centre = data.geom_xpos[geoms] + np.einsum("gij,gj->gi", R, aabb[:, :3])
         half = np.einsum("gij,gj->gi", np.abs(R), aabb[:, 3:])
-        low, high = centre - half, centre + half
-        low, high = np.maximum(low, self._crop_min), np.minimum(high, self._crop_max)
+        low = np.maximum(centre - half, self._crop_min)
+        high = np.minimum(centre + half, self._crop_max)
         inside = np.all(low <= high, axis=1)
-        low, high = low[inside], high[inside]
-        mid, ext = (low + high) / 2, (high - low) / 2
-        corners = mid[:, None, :] + self._corner_signs[None] * ext[:, None, :]  # (B, 8, 3)
+        low, high, layer = low[inside], high[inside], self._candidate_layer[inside]
+        corners = low[:, None, :] + self._corner_unit[None] * (high - low)[:, None, :]  # (G', 8, 3)
         cam_pos, cam_R = self.camera_pose(data)
         p_cam = (corners - cam_pos) @ cam_R
         depth = -p_cam[..., 2]
@@ -168,12 +172,14 @@ class PointCloudCamera:
         depth = np.where(depth <= 1e-3, 1.0, depth)
         col = cols / 2 + self._fx * p_cam[..., 0] / depth
         row = rows / 2 - self._fy * p_cam[..., 1] / depth
-        rects = np.stack(
-            [np.floor(row.min(1) - 0.5), np.ceil(row.max(1) + 0.5), np.floor(col.min(1) - 0.5), np.ceil(col.max(1) + 0.5)],
-            axis=1,
-        )
+        rects = np.empty((len(low), 4))
+        rects[:, 0] = row.min(1) - 0.5
+        rects[:, 1] = row.max(1) + 1.5
+        rects[:, 2] = col.min(1) - 0.5
+        rects[:, 3] = col.max(1) + 1.5
         rects[behind] = [0, rows, 0, cols]
-        return np.minimum(np.maximum(rects, 0), [rows, rows, cols, cols]).astype(np.int64)
+        rects = np.minimum(np.maximum(rects, 0), self._rect_max).astype(np.int64)
+        return rects, layer
 
     def sampled_pixels(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Grid (row, col) indices of the pixels whose rays make up the cloud, (K,) each.
@@ -181,20 +187,16 @@ class PointCloudCamera:
         Each layer (task objects and table; robot) contributes the pixels of its own lattice that
         can see one of its geoms inside the crop box.
         """
-        rows, cols = self.grid_shape
         if not self.config.foveate:
-            rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-            return rr.ravel(), cc.ravel()
-        clipped = [self._rects(data, geoms) for geoms in self._layer_geoms]
-        every = np.concatenate(clipped)
-        if len(every) == 0:
+            return self._all_rows, self._all_cols
+        rects, layer = self._rects(data)
+        if len(rects) == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
-        r_lo, r_hi = every[:, 0].min(), every[:, 1].max()
-        c_lo, c_hi = every[:, 2].min(), every[:, 3].max()
+        r_lo, r_hi = rects[:, 0].min(), rects[:, 1].max()
+        c_lo, c_hi = rects[:, 2].min(), rects[:, 3].max()
         window = np.zeros((r_hi - r_lo, c_hi - c_lo), bool)
-        for rects, lattice in zip(clipped, self._lattice):
-            for a, b, c, d in rects:
-                window[a - r_lo : b - r_lo, c - c_lo : d - c_lo] |= lattice[a:b, c:d]
+        for (a, b, c, d), k in zip(rects.tolist(), layer.tolist()):
+            window[a - r_lo : b - r_lo, c - c_lo : d - c_lo] |= self._lattice[k][a:b, c:d]
         rr, cc = np.nonzero(window)
         return rr + r_lo, cc + c_lo
 
@@ -241,5 +243,5 @@ def farthest_point_sample(points: np.ndarray, num_points: int, fallback: np.ndar
     if m <= num_points:
         return points[np.arange(num_points) % m].astype(np.float32)
     pts = np.ascontiguousarray(points, dtype=np.float32)
-    idx = fpsample.bucket_fps_kdline_sampling(pts, num_points, 5, start_idx=0)
+    idx = fpsample.bucket_fps_kdline_sampling(pts, num_points, 3, start_idx=0)  # KD-tree height 3: fastest below ~5k points
     return pts[np.asarray(idx, dtype=np.int64)]
