@@ -363,9 +363,9 @@ def _add_cameras(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.worldbody.add_camera(
         name="front", pos=eye, quat=look_at_quat(eye, np.asarray(config.camera_target_m)), fovy=58.0
     )
-    overview_eye = np.array([1.15, -0.75, 0.65])
+    overview_eye = np.array([1.25, -0.6, 0.9])
     spec.worldbody.add_camera(
-        name="overview", pos=overview_eye, quat=look_at_quat(overview_eye, np.array([0.45, 0.0, 0.12])), fovy=45.0
+        name="overview", pos=overview_eye, quat=look_at_quat(overview_eye, np.array([0.4, 0.0, 0.18])), fovy=55.0
     )
 
 

@@ -1,0 +1,1 @@
+"""The task environments, one module each; `vihateleop_envs` registers them with Gymnasium."""

@@ -1,0 +1,95 @@
+"""ChipGrasp: pick a fragile chip out of its stand and drop it into a tube container."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from vihateleop_envs.assets.objects import add_box_object, add_ring_container, add_slot_stand
+from vihateleop_envs.env import TaskStatus
+from vihateleop_envs.tasks.fragile import FragileObjectEnv
+from vihateleop_envs.tasks.shaping import closeness
+
+CHIP_HALF_M = (0.025, 0.00125, 0.025)
+"""A 50 x 50 mm chip, 2.5 mm thick, standing upright (its faces normal to y)."""
+CHIP_MASS_KG = 0.003
+STAND_WALL_HEIGHT_M = 0.012
+STAND_BASE_M = 0.006
+CONTAINER_INNER_RADIUS_M = 0.04
+CONTAINER_HEIGHT_M = 0.08
+CONTAINER_WALL_M = 0.004
+
+
+class ChipGraspEnv(FragileObjectEnv):
+    """Take the chip from its stand and put it into the tube container; it breaks above 1.2 N per finger.
+
+    ## Description
+    A potato chip (50 x 50 x 2.5 mm, 3 g) stands upright in the slot of a low stand, so that its
+    faces can be pinched (a flat chip lying on the table cannot be picked up by the LEAP
+    fingertips, whose tips reach 15 mm past the pad centres). Put it into the tube container
+    (8 cm across, 8 cm tall). The chip breaks when the normal force of any one finger exceeds
+    1.2 N at any physics step (an estimate).
+
+    ## Action Space
+    Box(23,): FR3 joint targets (7) then LEAP joint targets (16), rad; see `ViHaTeleopEnv`.
+
+    ## Observation Space
+    `agent_pos` (23,), `point_cloud` (N, 3), `tactile` (3, H, W), `tactile_points` (3HW, 4),
+    optional `pixels`; see `ViHaTeleopEnv`.
+
+    ## Rewards
+    Sparse: 1 on success. Dense (summed `info["reward_terms"]`): `reach` = closeness of the pinch
+    point to the chip (scale 0.1 m); `lift` = 1 while the chip's bottom is above the stand walls;
+    `place` = closeness of the chip to the container axis 10 cm up (scale 0.1 m); `gentle` = -1
+    times the fraction of the break force the hardest finger applies now; `success` = 10.
+
+    ## Starting State
+    Robot at home. Stand at x ~ U(0.48, 0.55), y ~ U(0.03, 0.1) m (slot along x); container
+    centre at x ~ U(0.45, 0.55), y ~ U(-0.16, -0.1) m.
+
+    ## Episode End
+    Success (terminates): chip centre inside the container (within its radius, below its rim),
+    not touched by the hand. Failure (terminates, `info["failure"] == "broken"`). Truncation at
+    30 s (600 steps). Info adds `finger_force_n`, `peak_finger_force_n`, `broken`.
+
+    ## Arguments
+    Those of `ViHaTeleopEnv`.
+
+    ## Version History
+    v0: first version.
+    """
+
+    episode_s = 30.0
+    task_description = "Pick up the chip and put it into the tube container without breaking it."
+    fragile_body = "chip"
+    break_force_n = 1.2
+
+    def _add_objects(self, spec: mujoco.MjSpec) -> None:
+        add_slot_stand(spec, "chip_stand", (0.5, 0.06, 0.0), CHIP_HALF_M[1] + 0.0006, CHIP_HALF_M[0], STAND_WALL_HEIGHT_M)
+        add_ring_container(spec, "container", (0.5, -0.13, 0.0), CONTAINER_INNER_RADIUS_M, CONTAINER_HEIGHT_M,
+                           CONTAINER_WALL_M, segments=16, rgba=(0.8, 0.2, 0.2, 1.0))  # fmt: skip
+        add_box_object(spec, "chip", CHIP_HALF_M, CHIP_MASS_KG, (0.95, 0.8, 0.35, 1.0))
+
+    def _reset_objects(self, rng: np.random.Generator) -> None:
+        stand_xy = np.array([rng.uniform(0.48, 0.55), rng.uniform(0.03, 0.1)])
+        self.move_fixture("chip_stand", [*stand_xy, 0.0])
+        self.container_xy = np.array([rng.uniform(0.45, 0.55), rng.uniform(-0.16, -0.1)])
+        self.move_fixture("container", [*self.container_xy, 0.0])
+        self.set_object_pose("chip", [*stand_xy, STAND_BASE_M + CHIP_HALF_M[2] + 1e-4])
+
+    def chip_in_container(self) -> bool:
+        pos = self.object_pose("chip")[0]
+        inside = np.linalg.norm(pos[:2] - self.container_xy) < CONTAINER_INNER_RADIUS_M
+        return bool(inside and pos[2] < CONTAINER_WALL_M + CONTAINER_HEIGHT_M)
+
+    def _evaluate(self) -> TaskStatus:
+        pos = self.object_pose("chip")[0]
+        success = self.chip_in_container() and not self.hand_touches_fragile() and not self.broken
+        terms = {
+            "reach": closeness(np.linalg.norm(self.pinch_point() - pos)),
+            "lift": float(pos[2] - CHIP_HALF_M[2] > STAND_BASE_M + STAND_WALL_HEIGHT_M),
+            "place": closeness(np.linalg.norm(pos - [*self.container_xy, CONTAINER_HEIGHT_M + 0.02])),
+            "gentle": -float(self._finger_force.max()) / self.break_force_n,
+            "success": 10.0 * success,
+        }
+        return TaskStatus(success=success, failure="broken" if self.broken else None, reward_terms=terms, extra=self.fragile_info())
