@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
-import pytest
+# Headless rendering; must be decided before anything imports mujoco.
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 _LOCAL_MENAGERIE = REPO.parent / "shared" / "menagerie"

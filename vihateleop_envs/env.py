@@ -159,6 +159,11 @@ class ViHaTeleopEnv(gym.Env):
         """Success, failure and reward terms of the current state (called after each control step)."""
         raise NotImplementedError
 
+    def status(self) -> TaskStatus:
+        """The task's verdict on the current state. `step` calls it once per control step; tasks
+        with memory (hold timers, placing order) advance it on every call."""
+        return self._evaluate()
+
     def _after_compile(self) -> None:
         """Look up the task's model elements once (ids, index arrays)."""
 
@@ -231,7 +236,7 @@ class ViHaTeleopEnv(gym.Env):
         self._after_reset()
         obs = self._observe()
         self._last_obs = obs
-        status = self._evaluate()
+        status = self.status()
         return obs, self._info(status)
 
     def step(self, action):
@@ -256,7 +261,7 @@ class ViHaTeleopEnv(gym.Env):
             return self._last_obs, 0.0, False, True, info
         obs = self._observe()
         self._last_obs = obs
-        status = self._evaluate()
+        status = self.status()
         reward = float(status.success) if self.reward_type == "sparse" else float(sum(status.reward_terms.values()))
         terminated = status.success or status.failure is not None
         truncated = not terminated and self._step_count >= self.max_episode_steps

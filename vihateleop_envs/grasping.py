@@ -60,7 +60,7 @@ def plan_pinch_grasp(
     axis /= np.linalg.norm(axis)
     scratch = mujoco.MjData(model)
     open_pose = pinch_posture(model, robot, width_m + open_margin_m, scratch=scratch)
-    closed_pose = pinch_posture(model, robot, max(width_m - squeeze_m, 0.005), q_init=open_pose.q_hand, scratch=scratch)
+    closed_pose = pinch_posture(model, robot, width_m - squeeze_m, q_init=open_pose.q_hand, scratch=scratch)
     R = align_rotation(
         [(open_pose.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0]))], [1.0, 0.3]
     )

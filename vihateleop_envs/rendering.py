@@ -14,8 +14,12 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.errors import ConfigError, ViHaTeleopError
 from vihateleop_envs.scene import COLLISION_GROUPS, VISUAL_GROUPS
+
+
+class RenderError(ViHaTeleopError, RuntimeError):
+    """No OpenGL context could be created."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +55,14 @@ class SceneRenderer:
     def render(self, data: mujoco.MjData, camera: str | None = None) -> np.ndarray:
         """(height, width, 3) uint8 RGB frame from `camera` (default: the configured one)."""
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self._model, self.config.height, self.config.width)
+            try:
+                self._renderer = mujoco.Renderer(self._model, self.config.height, self.config.width)
+            except Exception as exc:
+                raise RenderError(
+                    f"could not create an offscreen OpenGL context ({exc}). Without a display, set "
+                    "MUJOCO_GL=egl (or osmesa) before mujoco is first imported; importing vihateleop_envs "
+                    "first sets it for you."
+                ) from exc
             self._option = mujoco.MjvOption()
             for g in range(len(self._option.geomgroup)):
                 self._option.geomgroup[g] = int(g in self._groups)

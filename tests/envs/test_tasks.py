@@ -1,0 +1,236 @@
+"""Every registered task: spaces, checker, determinism, success detection, near misses, breakage."""
+
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from scene_helpers import drive, env_pinch_grasp
+
+import vihateleop_envs
+from vihateleop_envs.errors import InvalidActionError
+from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
+
+TASKS = sorted(vihateleop_envs.TASKS)
+
+
+@pytest.fixture(scope="module", params=TASKS)
+def env(request):
+    env = gym.make(vihateleop_envs.env_id(request.param), render_mode="rgb_array")
+    yield env.unwrapped
+    env.close()
+
+
+def make(task: str, **kwargs):
+    return gym.make(vihateleop_envs.env_id(task), **kwargs).unwrapped
+
+
+def test_check_env_passes(env):
+    check_env(env, skip_render_check=False)
+
+
+def test_docstring_states_the_real_spaces_and_time_limit(env):
+    doc = type(env).__doc__
+    assert f"Box({env.action_space.shape[0]},)" in doc
+    assert f"`agent_pos` ({env.action_space.shape[0]},)" in doc
+    limit = re.search(r"Truncation at\s+(\d+) s\s+\((\d+) steps\)", doc)
+    assert limit and int(limit.group(2)) == env.max_episode_steps == round(float(limit.group(1)) * 20)
+    assert gym.spec(env.spec.id).max_episode_steps == env.max_episode_steps  # the TimeLimit lerobot-eval reads
+    P = 6 if env.bimanual else 3
+    assert env.observation_space["tactile"].shape == (P, 16, 16)
+    assert f"({P}, H, W)" in doc and f"({P}HW, 4)" in doc
+
+
+def test_no_episode_is_successful_at_reset(env):
+    for seed in range(50):
+        _, info = env.reset(seed=seed)
+        assert not info["is_success"] and info["failure"] is None, seed
+
+
+def test_same_seed_gives_the_same_episode(env):
+    rng = np.random.default_rng(0)
+    actions = [env.home_targets() + rng.normal(0, 0.05, env.action_space.shape) for _ in range(8)]
+
+    def rollout(seed):
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for action in actions:
+            out.append(env.step(action)[0])
+        return out
+
+    first, second = rollout(7), rollout(7)
+    for a, b in zip(first, second):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+    other = rollout(8)
+    assert not np.array_equal(first[0]["point_cloud"], other[0]["point_cloud"])
+
+
+def test_bad_actions_are_clear_errors_and_out_of_range_is_clipped(env):
+    env.reset(seed=0)
+    n = env.action_space.shape[0]
+    with pytest.raises(InvalidActionError, match="NaN or inf"):
+        env.step(np.full(n, np.nan))
+    with pytest.raises(InvalidActionError, match=f"shape \\({n},\\)"):
+        env.step(np.zeros(n + 1))
+    env.step(np.full(n, 100.0))
+    np.testing.assert_allclose(env.data.ctrl[env.robots[0].actuator_ids], env.robots[0].ctrl_high)
+
+
+def test_dense_reward_is_the_sum_of_its_terms_and_sparse_is_success(env):
+    env.reset(seed=3)
+    _, reward, _, _, info = env.step(env.home_targets())
+    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+    sparse = make(type(env).__name__.removesuffix("Env"), reward_type="sparse")
+    sparse.reset(seed=3)
+    assert sparse.step(sparse.home_targets())[1] == 0.0
+
+
+def test_unstable_physics_truncates_with_a_reason(env):
+    obs, _ = env.reset(seed=0)
+    env.data.qvel[:] = 1e12
+    next_obs, reward, terminated, truncated, info = env.step(env.home_targets())
+    assert truncated and not terminated and reward == 0.0
+    assert info["truncation_reason"].startswith("physics_unstable")
+    for key in obs:
+        np.testing.assert_array_equal(next_obs[key], obs[key])
+
+
+def test_render_is_an_rgb_frame(env):
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
+
+
+# --------------------------------------------------------------- success and near misses per task
+def test_peg_in_hole_success_and_five_millimetres_short():
+    env = make("PegInHole")
+    env.reset(seed=1)
+    bottom_z = peg_in_hole.HOLE_FLOOR_M
+    env.set_object_pose("tube", [*env.target_hole_xy, bottom_z + peg_in_hole.TUBE_HALF_LENGTH_M])
+    _, _, terminated, _, info = env.step(env.home_targets())
+    assert info["is_success"] and terminated
+    short_bottom = env.rim_z_m - (peg_in_hole.SET_DEPTH_M - 0.005)
+    env.set_object_pose("tube", [*env.target_hole_xy, short_bottom + peg_in_hole.TUBE_HALF_LENGTH_M])
+    assert not env.status().success
+    env.set_object_pose("tube", [*env.start_hole_xy, bottom_z + peg_in_hole.TUBE_HALF_LENGTH_M])
+    assert not env.status().success  # back in the start hole
+
+
+def test_cube_stack_success_needs_a_held_tower_and_not_one_cube_off():
+    env = make("CubeStack")
+    h = cube_stack.CUBE_HALF_M
+    for offset, expected in [(0.0, True), (0.01, False)]:
+        env.reset(seed=2)
+        base = np.array([0.55, 0.1])
+        env.set_object_pose("red_cube", [*base, h])
+        env.set_object_pose("blue_cube", [*base, 3 * h + 1e-4])
+        env.set_object_pose("yellow_cube", [base[0] + offset, base[1], 5 * h + 2e-4])
+        infos = [env.step(env.home_targets())[4] for _ in range(int(cube_stack.HOLD_S / env.control_dt_s) + 3)]
+        assert infos[-1]["is_success"] == expected, (offset, infos[-1]["stacked"])
+        assert not infos[0]["is_success"]  # the hold takes time
+
+
+def test_fruit_place_needs_the_orange_first():
+    env = make("FruitPlace")
+    inside = lambda fruit: [*env.basket_xy, fruit_place.BASKET_WALL_M + fruit_place.FRUITS[fruit]["radius_m"] + 0.002]
+    env.reset(seed=4)
+    env.set_object_pose("orange", np.add(inside("orange"), [0.035, 0, 0]))
+    env.step(env.home_targets())
+    env.set_object_pose("lime", np.add(inside("lime"), [-0.045, 0, 0]))
+    info = drive(env, env.home_targets(), env.home_targets(), 0.2)
+    assert info["is_success"] and info["entered_order"] == ["orange", "lime"]
+    env.reset(seed=4)
+    env.set_object_pose("lime", np.add(inside("lime"), [-0.045, 0, 0]))
+    env.step(env.home_targets())
+    env.set_object_pose("orange", np.add(inside("orange"), [0.035, 0, 0]))
+    info = drive(env, env.home_targets(), env.home_targets(), 0.5)
+    assert not info["is_success"] and info["order_violated"]
+
+
+@pytest.mark.slow
+def test_handover_succeeds_when_the_left_hand_alone_holds_it_upright_and_spills_when_tipped():
+    env = make("BimanualHandover")
+    env.reset(seed=0)
+    env.set_object_pose("container", [0.5, 0.25, bimanual_handover.BOTTLE_HALF_HEIGHT_M + 1e-4])
+    info = env_pinch_grasp(env, "container", 0.06, 0.02, arm=1, axis=(0.0, -1.0, 0.0))
+    assert info["is_success"] and info["held_by"] == {"right": False, "left": True}
+    q = env.joint_positions()
+    tipped = q.copy()
+    tipped[23 + 4] += 1.4  # left wrist joint 5: tilts the held container
+    info = drive(env, q, tipped, 1.5, stop_when_done=False)
+    assert info["held_by"]["left"] and info["tilt_rad"] > bimanual_handover.SPILL_ANGLE_RAD
+    assert not info["is_success"] and info["failure"] == "spilled"
+
+
+def test_handover_right_hand_holding_is_not_a_handover():
+    env = make("BimanualHandover")
+    env.reset(seed=0)
+    info = env_pinch_grasp(env, "container", 0.06, 0.02, arm=0)
+    assert info["held_by"] == {"right": True, "left": False} and not info["is_success"]
+
+
+def test_egg_in_bowl_succeeds():
+    env = make("EggTransfer")
+    env.reset(seed=5)
+    env.set_object_pose("egg", [*env.bowl_xy, egg_transfer.BOWL_WALL_M + egg_transfer.EGG_RADII_M[0] + 0.003], egg_transfer._LYING)
+    info = drive(env, env.home_targets(), env.home_targets(), 1.0)
+    assert info["is_success"] and not info["broken"]
+
+
+def test_chip_in_container_succeeds():
+    env = make("ChipGrasp")
+    env.reset(seed=5)
+    env.set_object_pose("chip", [*env.container_xy, 0.04], (0.7071, 0.7071, 0, 0))
+    info = drive(env, env.home_targets(), env.home_targets(), 1.0)
+    assert info["is_success"] and not info["broken"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "task, obj, width_m, centre_dz_m, gentle_m, hard_m",
+    [("EggTransfer", "egg", 0.044, 0.0, 0.005, 0.04), ("ChipGrasp", "chip", 0.0025, 0.005, 0.0015, 0.01)],
+)
+def test_gentle_grasp_keeps_the_fragile_object_whole_and_a_hard_squeeze_breaks_it(task, obj, width_m, centre_dz_m, gentle_m, hard_m):
+    env = make(task)
+    env.reset(seed=0)
+    info = env_pinch_grasp(env, obj, width_m, gentle_m, centre_dz_m=centre_dz_m)
+    assert not info["broken"] and info["failure"] is None
+    assert env.object_pose(obj)[0][2] > 0.1, "the gentle grasp should still lift it"
+    assert 0 < info["peak_finger_force_n"] < type(env).break_force_n
+    env.reset(seed=0)
+    info = env_pinch_grasp(env, obj, width_m, hard_m, centre_dz_m=centre_dz_m)
+    assert info["broken"] and info["failure"] == "broken" and not info["is_success"]
+    assert info["peak_finger_force_n"] > type(env).break_force_n
+
+
+def test_async_vector_env_runs_two_processes():
+    envs = gym.make_vec("vihateleop_envs:ViHaTeleop/CubeStack-v0", num_envs=2, vectorization_mode="async")
+    try:
+        obs, infos = envs.reset(seed=[0, 1])
+        assert obs["point_cloud"].shape == (2, 512, 3) and obs["tactile"].shape == (2, 3, 16, 16)
+        assert not np.array_equal(obs["point_cloud"][0], obs["point_cloud"][1])
+        home = make("CubeStack").home_targets()
+        obs, rewards, terminated, truncated, infos = envs.step(np.stack([home, home]))
+        assert rewards.shape == (2,) and infos["is_success"].shape == (2,)
+    finally:
+        envs.close()
+
+
+def test_record_video_writes_a_playable_mp4(tmp_path):
+    import imageio.v3 as iio
+
+    env = gym.wrappers.RecordVideo(
+        gym.make("ViHaTeleop/PegInHole-v0", render_mode="rgb_array", render_size=(120, 160)),
+        video_folder=str(tmp_path), episode_trigger=lambda episode: True, disable_logger=True,
+    )  # fmt: skip
+    env.reset(seed=0)
+    home = env.unwrapped.home_targets()
+    for _ in range(12):
+        env.step(home)
+    env.close()
+    videos = sorted(tmp_path.glob("*.mp4"))
+    assert videos, list(tmp_path.iterdir())
+    frames = iio.imread(videos[0], index=None)
+    assert frames.shape[0] >= 12 and frames.shape[1:] == (120, 160, 3)
