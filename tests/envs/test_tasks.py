@@ -234,3 +234,13 @@ def test_record_video_writes_a_playable_mp4(tmp_path):
     assert videos, list(tmp_path.iterdir())
     frames = iio.imread(videos[0], index=None)
     assert frames.shape[0] >= 12 and frames.shape[1:] == (120, 160, 3)
+
+
+def test_observation_keyword_arguments_shape_the_observations():
+    env = make("PegInHole", num_points=256, tactile_resolution=(8, 12), include_pixels=True, pixels_size=(60, 80))
+    obs, _ = env.reset(seed=0)
+    assert obs["point_cloud"].shape == (256, 3) and obs["tactile"].shape == (3, 8, 12)
+    assert obs["tactile_points"].shape == (3 * 8 * 12, 4) and obs["pixels"].shape == (60, 80, 3)
+    assert env.observation_space.contains(obs)
+    with pytest.raises(ValueError, match="reward_type"):
+        make("PegInHole", reward_type="shaped")
