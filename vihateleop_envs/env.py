@@ -212,6 +212,11 @@ class ViHaTeleopEnv(gym.Env):
         thumb, index, middle = self.data.site_xpos[sites]
         return (thumb + (index + middle) / 2) / 2
 
+    @property
+    def last_targets(self) -> np.ndarray:
+        """The joint targets of the last step (clipped), or home right after a reset."""
+        return self._last_targets.copy()
+
     def home_targets(self) -> np.ndarray:
         return np.concatenate([r.home() for r in self.robots])
 

@@ -9,8 +9,8 @@ each step. It reports failure instead of raising, so a teleoperation loop can ho
 command.
 
 `pinch_posture` solves the hand joints for an opposed pinch: thumb pad normal anti-parallel to
-the index and middle pad normals, the index and middle pad centres `aperture_m` away from the
-thumb pad along its normal and centred over it, with a small pull towards a nominal posture.
+the index (and middle) pad normals, their pad centres `aperture_m` away from the thumb pad along
+its normal and centred over it, with a small pull towards a nominal posture.
 """
 
 from __future__ import annotations
@@ -126,24 +126,36 @@ _PINCH_NOMINAL = np.array(
 _RING = slice(8, 12)
 
 
+PINCH_FINGERS = ("if", "mf")
+
+
 def pinch_posture(
     model: mujoco.MjModel,
     robot: ArmHand,
     aperture_m: float,
     q_init: np.ndarray | None = None,
     *,
+    fingers: tuple[str, ...] = PINCH_FINGERS,
+    centre_flange_m: np.ndarray | None = None,
     regularisation: float = 0.02,
     scratch: mujoco.MjData | None = None,
 ) -> PinchPosture:
-    """Hand joints for an opposed thumb / index + middle pinch of width `aperture_m`.
+    """Hand joints for an opposed pinch of width `aperture_m`: thumb against `fingers`.
 
-    Residuals (minimised by bounded least squares over the 16 hand joints):
-        n_th + n_if, n_th + n_mf                 pads facing each other,
-        10 ((p_j - p_th) . n_th - aperture_m)     for j in (if, mf): the opening,
-        10 (c - p_th)_perp                        c = (p_if + p_mf) / 2 centred over the thumb,
+    `fingers` is ("if", "mf") (index and middle side by side, for objects wider than the gap
+    between them, about 2 cm) or ("if",) (thumb-index, for narrow objects that would otherwise
+    slip into that gap). Residuals (bounded least squares over the 16 hand joints):
+        n_th + n_j                               for j in fingers: pads facing each other,
+        10 ((p_j - p_th) . n_th - aperture_m)     for j in fingers: the opening,
+        10 (c - p_th)_perp                        c = mean of p_j, centred over the thumb,
+        10 ((p_th + c) / 2 - centre_flange_m)     optional: the pinch centre held in place,
         regularisation (q - q_nominal)            the rest of the hand near the start posture;
-    pad positions p and normals n in the flange frame, metres.
+    pad positions p and normals n in the flange frame, metres. Holding the centre of an open
+    posture at that of the closed one makes thumb and fingers close symmetrically onto it.
     """
+    unknown = set(fingers) - set(PINCH_FINGERS)
+    if not fingers or unknown:
+        raise ValueError(f"fingers must be a non-empty subset of {PINCH_FINGERS}, got {fingers}")
     data = scratch if scratch is not None else mujoco.MjData(model)
     hand = slice(7, 23)
     low = model.jnt_range[robot.joint_ids[hand], 0]
@@ -151,6 +163,7 @@ def pinch_posture(
     q_nominal = np.clip(np.asarray(q_init if q_init is not None else _PINCH_NOMINAL, float), low, high)
     data.qpos[robot.qpos_adr] = 0.0
     flange = robot.flange_site_id
+    used = [1 + PINCH_FINGERS.index(f) for f in fingers]  # pad order: thumb, index, middle
 
     def pads(q_hand: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         data.qpos[robot.qpos_adr[hand]] = q_hand
@@ -161,25 +174,30 @@ def pinch_posture(
             for s in robot.pad_site_ids
         ]
 
+    def pinch_terms(q_hand: np.ndarray) -> np.ndarray:
+        frames = pads(q_hand)
+        p_th, n_th = frames[0]
+        facing = [frames[k][1] + n_th for k in used]
+        opening = [10 * ((frames[k][0] - p_th) @ n_th - aperture_m) for k in used]
+        fingers_mean = np.mean([frames[k][0] for k in used], axis=0)
+        centre = fingers_mean - p_th
+        lateral = 10 * (centre - (centre @ n_th) * n_th)
+        held = 10 * ((p_th + fingers_mean) / 2 - centre_flange_m) if centre_flange_m is not None else np.zeros(0)
+        return np.concatenate([*facing, opening, lateral, held])
+
     def residuals(q_hand: np.ndarray) -> np.ndarray:
-        (p_th, n_th), (p_if, n_if), (p_mf, n_mf) = pads(q_hand)
-        centre = (p_if + p_mf) / 2 - p_th
-        lateral = centre - (centre @ n_th) * n_th
         reg = regularisation * (q_hand - q_nominal)
         reg[_RING] *= 5.0  # the ring finger plays no part: keep it out of the way
-        return np.concatenate([
-            n_th + n_if, n_th + n_mf,
-            10 * np.array([(p_if - p_th) @ n_th - aperture_m, (p_mf - p_th) @ n_th - aperture_m]),
-            10 * lateral, reg,
-        ])  # fmt: skip
+        return np.concatenate([pinch_terms(q_hand), reg])
 
     sol = least_squares(residuals, q_nominal, bounds=(low, high), xtol=1e-10, ftol=1e-10)
-    (p_th, n_th), (p_if, _), (p_mf, _) = pads(sol.x)
+    frames = pads(sol.x)
+    p_th, n_th = frames[0]
     return PinchPosture(
         q_hand=sol.x,
-        centre_flange_m=(p_th + (p_if + p_mf) / 2) / 2,
+        centre_flange_m=(p_th + np.mean([frames[k][0] for k in used], axis=0)) / 2,
         axis_flange=n_th,
-        residual=float(np.sqrt(np.mean(residuals(sol.x)[:10] ** 2))),
+        residual=float(np.sqrt(np.mean(pinch_terms(sol.x) ** 2))),
     )
 
 

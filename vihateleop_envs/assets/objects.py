@@ -17,6 +17,7 @@ import numpy as np
 from vihateleop_envs.scene import GROUP_SCENE
 
 FRICTION = (1.0, 0.005, 0.0001)
+SMOOTH_FRICTION = (0.3, 0.005, 0.0001)
 ROLLING_FRICTION = (1.0, 0.005, 0.003)
 """Sliding, torsional, rolling: an egg or a fruit on the table stops instead of rolling away."""
 
@@ -71,18 +72,21 @@ def add_hole_block(
 ) -> mujoco.MjsBody:
     """A static block with square holes: per hole, a floor plate and four walls of height `depth_m`.
 
-    The hole floor is at z = pos.z + floor_m; the block top at z = pos.z + floor_m + depth_m.
+    The hole floor is at z = pos.z + floor_m; the block top at z = pos.z + floor_m + depth_m. The
+    block is smooth (friction `SMOOTH_FRICTION`, given priority so that the tube's grip friction
+    does not override it): with friction 1 on the walls a tube pressed sideways jams.
     """
     body = spec.worldbody.add_body(name=name, pos=pos)
     h, w = hole_half_width_m, wall_m
+    smooth = dict(friction=SMOOTH_FRICTION, priority=1)
     for k, (x, y) in enumerate(hole_offsets_m):
         _geom(body, f"{name}_floor{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[h + w, h + w, floor_m / 2],
-              pos=[x, y, floor_m / 2], rgba=rgba)  # fmt: skip
+              pos=[x, y, floor_m / 2], rgba=rgba, **smooth)  # fmt: skip
         z = floor_m + depth_m / 2
         walls = [([x + h + w / 2, y, z], [w / 2, h + w, depth_m / 2]), ([x - h - w / 2, y, z], [w / 2, h + w, depth_m / 2]),
                  ([x, y + h + w / 2, z], [h, w / 2, depth_m / 2]), ([x, y - h - w / 2, z], [h, w / 2, depth_m / 2])]  # fmt: skip
         for j, (p, s) in enumerate(walls):
-            _geom(body, f"{name}_wall{k}_{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=s, pos=p, rgba=rgba)
+            _geom(body, f"{name}_wall{k}_{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=s, pos=p, rgba=rgba, **smooth)
     return body
 
 

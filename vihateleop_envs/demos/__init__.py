@@ -1,0 +1,1 @@
+"""Demonstrations: the raw episode format, the recorder, scripted experts and the collection CLI."""

@@ -1,0 +1,220 @@
+"""`vihateleop-collect`: record demonstrations of a task into the raw demo format.
+
+    vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
+        [--source expert] [--workers 2] [--videos 2]
+
+Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
+started again with the same arguments: finished episodes are skipped, a corrupt one is reported
+by name, set aside as `*.corrupt` and recorded again. Failed episodes are kept, marked in their
+metadata. At the end `<out>/summary.json` holds the success rate, the mean completion time of the
+successes and the failure reasons; `--videos K` renders the first K episodes to `<out>/videos/`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_meta, write_episode
+from vihateleop_envs.errors import ConfigError
+
+logger = logging.getLogger("vihateleop.collect")
+
+SOURCES = ("expert",)
+VIDEO_SIZE = (240, 320)
+_worker_envs: dict[tuple, Any] = {}
+
+
+def _env(task: str, render: bool):
+    import gymnasium as gym
+
+    import vihateleop_envs
+
+    key = (task, render)
+    if key not in _worker_envs:
+        kwargs = {"render_mode": "rgb_array", "render_size": VIDEO_SIZE} if render else {}
+        _worker_envs[key] = gym.make(vihateleop_envs.env_id(task), **kwargs).unwrapped
+    return _worker_envs[key]
+
+
+def run_episode(task: str, source: str, index: int, seed: int, out: str, video: bool) -> dict[str, Any]:
+    """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker."""
+    import vihateleop_envs
+    from vihateleop_envs.demos.experts import make_expert
+    from vihateleop_envs.demos.recorder import EpisodeRecorder
+
+    env = _env(task, video)
+    expert = make_expert(task, env)
+    obs, _ = env.reset(seed=seed)
+    expert.reset()
+    recorder = EpisodeRecorder(
+        task=task, env_id=vihateleop_envs.env_id(task), seed=seed, source=source, control_dt_s=env.control_dt_s,
+        source_config={"expert": type(expert).__name__},
+    )  # fmt: skip
+    recorder.start(obs)
+    frames = [env.render()] if video else []
+    started = time.perf_counter()
+    for step in range(env.max_episode_steps):
+        action = expert.act()
+        obs, reward, terminated, truncated, info = env.step(action)
+        recorder.record(action, obs, reward, terminated, truncated, info)
+        if video and step % 2 == 1:
+            frames.append(env.render())
+        if terminated or truncated:
+            break
+    extra = {"planning_failure": expert.planning_failure}
+    episode = recorder.finish(extra)
+    write_episode(episode_path(out, index), episode)
+    if video:
+        import imageio.v2 as imageio
+
+        (Path(out) / "videos").mkdir(exist_ok=True)
+        imageio.mimwrite(Path(out) / "videos" / f"episode_{index:06d}.mp4", frames, fps=10, macro_block_size=8)
+    return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+
+
+def _summary_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:
+    reason = None
+    if not meta["success"]:
+        reason = meta.get("failure") or ("planning" if meta.get("planning_failure") else None) or meta.get("truncation_reason") or "unknown"
+    return {
+        "index": index,
+        "seed": meta["seed"],
+        "success": bool(meta["success"]),
+        "failure": reason,
+        "n_steps": meta["n_steps"],
+        "completion_time_s": meta.get("completion_time_s"),
+    }
+
+
+def _check_config(out: Path, config: dict[str, Any]) -> None:
+    path = out / "collection.json"
+    if path.is_file():
+        previous = json.loads(path.read_text())
+        changed = {k: (previous.get(k), v) for k, v in config.items() if previous.get(k) != v}
+        if changed:
+            raise ConfigError(
+                f"{out} was collected with other settings ({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in changed.items())}); "
+                "use another --out or the original settings"
+            )
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_json(path, config)
+
+
+def _write_json(path: Path, payload: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(payload, indent=2))
+    os.replace(tmp, path)
+
+
+def _existing(out: Path, index: int) -> dict[str, Any] | None:
+    """The summary row of a finished episode, None if it must be (re)collected."""
+    path = episode_path(out, index)
+    if not path.exists():
+        return None
+    try:
+        return _summary_row(index, read_meta(path))
+    except CorruptEpisodeError as err:
+        aside = path.with_suffix(".npz.corrupt")
+        os.replace(path, aside)
+        logger.warning("corrupt episode %s (%s); moved to %s and recording it again", path, err.reason, aside.name)
+        return None
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    successes = [r for r in rows if r["success"]]
+    times = [r["completion_time_s"] for r in successes if r["completion_time_s"] is not None]
+    return {
+        "episodes": len(rows),
+        "successes": len(successes),
+        "success_rate": round(len(successes) / len(rows), 4) if rows else 0.0,
+        "mean_completion_time_s": round(float(np.mean(times)), 3) if times else None,
+        "failure_reasons": dict(Counter(r["failure"] for r in rows if not r["success"])),
+    }
+
+
+def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Record `episodes` episodes (resuming), returning the summary that is also written to `out/summary.json`."""
+    import vihateleop_envs
+
+    if task not in vihateleop_envs.TASKS:
+        raise ConfigError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
+    if source not in SOURCES:
+        raise ConfigError(f"unknown source {source!r}; available: {list(SOURCES)}")
+    if episodes < 1 or workers < 1 or videos < 0:
+        raise ConfigError("--episodes and --workers must be >= 1 and --videos >= 0")
+    out = Path(out)
+    _check_config(out, {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"})
+    rows: dict[int, dict[str, Any]] = {}
+    todo = []
+    for index in range(episodes):
+        row = _existing(out, index)
+        if row is None:
+            todo.append(index)
+        else:
+            rows[index] = row
+    if rows:
+        logger.info("%d of %d episodes already in %s; recording the other %d", len(rows), episodes, out, len(todo))
+    started = time.perf_counter()
+    from tqdm import tqdm
+
+    bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({source})", unit="ep", disable=not progress)
+    args = [(task, source, i, seed + i, str(out), i < videos) for i in todo]
+    if workers == 1:
+        results = (run_episode(*a) for a in args)
+        for row in results:
+            rows[row["index"]] = row
+            bar.update()
+            bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            for future in as_completed([pool.submit(run_episode, *a) for a in args]):
+                row = future.result()
+                rows[row["index"]] = row
+                bar.update()
+                bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
+    bar.close()
+    ordered = [rows[i] for i in range(episodes)]
+    summary = {"task": task, "source": source, "seed": seed, **summarise(ordered),
+               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "episodes_detail": ordered}  # fmt: skip
+    _write_json(out / "summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    import vihateleop_envs
+
+    parser = argparse.ArgumentParser(prog="vihateleop-collect", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", required=True, choices=sorted(vihateleop_envs.TASKS))
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--out", type=Path, required=True, help="folder for the episode files")
+    parser.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    parser.add_argument("--source", choices=SOURCES, default="expert", help="who drives the robot")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
+    parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos)
+    except (ConfigError, CorruptEpisodeError) as err:
+        print(f"vihateleop-collect: {err}", file=sys.stderr)
+        return 2
+    brief = {k: v for k, v in summary.items() if k != "episodes_detail"}
+    print(json.dumps(brief, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

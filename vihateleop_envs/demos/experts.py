@@ -1,0 +1,186 @@
+"""Scripted experts: one per task, acting in joint space with privileged object poses.
+
+Each expert is a generator script over the primitives of `demos/skills.py` (pinch poses by IK,
+straight-line moves, pick and place). They are the fallback data source and an upper reference
+for the synthetic operators. `make_expert(env)` picks the one for the env's task; `act()` returns
+the next action and keeps holding the last command once the script is done.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from vihateleop_envs.demos.skills import ArmSkills
+from vihateleop_envs.env import ViHaTeleopEnv
+from vihateleop_envs.grasping import GraspPlanningError
+from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
+
+
+class ScriptedExpert:
+    """Base class: subclasses write `script()`, a generator of actions."""
+
+    def __init__(self, env: ViHaTeleopEnv):
+        self.env = env
+        self._script: Iterator[np.ndarray] | None = None
+        self.planning_failure: str | None = None
+
+    def reset(self) -> None:
+        """Call after `env.reset`: the script reads the new object poses lazily."""
+        self._script = self.script()
+        self.planning_failure = None
+
+    def act(self) -> np.ndarray:
+        if self._script is None:
+            self.reset()
+        try:
+            return next(self._script)
+        except StopIteration:
+            return self.env.last_targets
+        except GraspPlanningError as exc:
+            self.planning_failure = str(exc)
+            self._script = iter(())
+            return self.env.last_targets
+
+    def script(self) -> Iterator[np.ndarray]:
+        raise NotImplementedError
+
+
+def _face_axis(yaw_rad: float) -> np.ndarray:
+    """The horizontal face normal of a yawed cube closest to world +y."""
+    candidates = [np.array([np.cos(yaw_rad + k * np.pi / 2), np.sin(yaw_rad + k * np.pi / 2), 0.0]) for k in range(4)]
+    return max(candidates, key=lambda v: v[1])
+
+
+def _yaw(R: np.ndarray) -> float:
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+class PegInHoleExpert(ScriptedExpert):
+    """Thumb-index pinch near the tube top; lift; servo the tube bottom onto the target hole axis
+    (the 1.5 mm clearance leaves no room for open-loop placement); push it down; let go."""
+
+    def script(self):
+        env = self.env
+        arm = ArmSkills(env)
+        pinch = arm.pinch(2 * peg_in_hole.TUBE_RADIUS_M, 0.012, axis_world=(1.0, 0.0, 0.0), fingers=("if",))
+        grasp_dz = peg_in_hole.TUBE_HALF_LENGTH_M - 0.018  # near the top, above the block
+        yield from arm.pick("tube", pinch, grasp_offset_m=(0, 0, grasp_dz), lift_m=0.075)
+        offset = arm.carried_offset("tube", pinch)
+        above_z = env.rim_z_m + peg_in_hole.TUBE_HALF_LENGTH_M + 0.03
+        yield from arm.move_pinch([*env.target_hole_xy, above_z] - offset, pinch, pinch.closed.q_hand, 1.5)
+        yield from arm.hold(0.3)
+        hand = pinch.closed.q_hand
+        for _ in range(120):  # servo: 1.5 mm per step down, xy error fed back with gain 0.6
+            bottom, _, _ = env.tube_state()
+            depth = env.rim_z_m - bottom[2]
+            if depth >= peg_in_hole.SET_DEPTH_M + 0.004:
+                break
+            error = np.append(env.target_hole_xy - bottom[:2], 0.0) if depth < 0.002 else np.zeros(3)
+            if depth < 0.0 and np.linalg.norm(error) > 0.0008:
+                step = 0.6 * error  # align before entering
+            else:
+                step = 0.6 * error + [0.0, 0.0, -0.0015]
+            q = arm.solve(arm.here(pinch) + step, pinch.R_world_flange, pinch.reference, hand, arm.command())
+            yield arm.full_action(q)
+        yield from arm.move_joints(np.concatenate([arm.command()[:7], pinch.release.q_hand]), 0.6)
+        yield from arm.move_pinch(arm.here(pinch) + [0, 0, 0.1], pinch, pinch.open.q_hand, 1.0)
+        yield from arm.hold(1.0)
+
+
+class CubeStackExpert(ScriptedExpert):
+    def script(self):
+        env = self.env
+        arm = ArmSkills(env)
+        width = 2 * cube_stack.CUBE_HALF_M
+        for below, cube in (("red", "blue"), ("blue", "yellow")):
+            _, R_cube = env.object_pose(f"{cube}_cube")
+            pinch = arm.pinch(width, 0.015, axis_world=_face_axis(_yaw(R_cube)))
+            yield from arm.pick(f"{cube}_cube", pinch, grasp_offset_m=(0, 0, 0.004), lift_m=0.12)
+            base = env.object_pose(f"{below}_cube")[0]
+            yield from arm.place(f"{cube}_cube", pinch, base + [0, 0, width - 0.003], above_m=0.06, descend_speed_m_s=0.05)
+        yield from arm.move_joints(env.robots[0].home(), 1.5)
+        yield from arm.hold(2.0)
+
+
+class FruitPlaceExpert(ScriptedExpert):
+    def script(self):
+        env = self.env
+        arm = ArmSkills(env)
+        for fruit in ("orange", "lime"):
+            radius = fruit_place.FRUITS[fruit]["radius_m"]
+            pinch = arm.pinch(2 * radius, 0.015, axis_world=(0.0, 1.0, 0.0))
+            yield from arm.pick(fruit, pinch, lift_m=0.14)
+            drop = np.array([*env.basket_xy, fruit_place.BASKET_WALL_M + fruit_place.BASKET_HEIGHT_M + radius + 0.02])
+            yield from arm.place(fruit, pinch, drop, above_m=0.04, retreat_m=0.08)
+            yield from arm.hold(0.5)
+        yield from arm.move_joints(env.robots[0].home(), 1.5)
+        yield from arm.hold(2.0)
+
+
+class BimanualHandoverExpert(ScriptedExpert):
+    """Right hand lifts the container from above; the left takes it from the side; the right lets go."""
+
+    def script(self):
+        env = self.env
+        right, left = ArmSkills(env, 0), ArmSkills(env, 1)
+        h = bimanual_handover.BOTTLE_HALF_HEIGHT_M
+        width = 2 * bimanual_handover.BOTTLE_RADIUS_M
+        top = right.pinch(width, 0.02, axis_world=(1.0, 0.0, 0.0))
+        yield from right.pick("container", top, grasp_offset_m=(0, 0, h - 0.03), lift_m=0.12)
+        offset = right.carried_offset("container", top)
+        handover = np.array([0.5, -0.02, h + 0.12])
+        yield from right.move_pinch(handover - offset, top, top.closed.q_hand, 2.0, speed_limit_m_s=0.15)
+        yield from right.hold(0.5)
+        side = left.pinch(width, 0.02, axis_world=(1.0, 0.0, 0.0), approach_world=(0.0, -1.0, 0.0))
+        yield from left.pick("container", side, grasp_offset_m=(0, 0, -0.035), approach_m=0.1, lift_m=0.0, settle_s=0.6)
+        yield from right.move_joints(np.concatenate([right.command()[:7], top.open.q_hand]), 0.8)
+        here = right.here(top)
+        yield from right.move_pinch(here + [0, 0, 0.1], top, top.open.q_hand, 1.0)
+        here = left.here(side)
+        yield from left.move_pinch(here + [0, 0.05, 0.03], side, side.closed.q_hand, 1.0, speed_limit_m_s=0.1)
+        yield from left.hold(2.0)
+
+
+class EggTransferExpert(ScriptedExpert):
+    """A light pinch (4 mm squeeze: about 1.5 N on the thumb against a 2.5 N break force), closed
+    and opened slowly; the egg is set down on the bowl floor before the hand opens."""
+
+    def script(self):
+        env = self.env
+        arm = ArmSkills(env)
+        pinch = arm.pinch(2 * egg_transfer.EGG_RADII_M[0], 0.004, axis_world=(0.0, 1.0, 0.0))
+        yield from arm.pick("egg", pinch, grasp_offset_m=(0, 0, 0.002), lift_m=0.12, close_s=1.5)
+        target = np.array([*env.bowl_xy, egg_transfer.BOWL_WALL_M + egg_transfer.EGG_RADII_M[0] + 0.003])
+        yield from arm.place("egg", pinch, target, above_m=0.07, descend_speed_m_s=0.04, open_s=1.5, retreat_m=0.1)
+        yield from arm.move_joints(env.robots[0].home(), 1.5)
+        yield from arm.hold(2.0)
+
+
+class ChipGraspExpert(ScriptedExpert):
+    def script(self):
+        env = self.env
+        arm = ArmSkills(env)
+        pinch = arm.pinch(2 * chip_grasp.CHIP_HALF_M[1], 0.0015, axis_world=(0.0, 1.0, 0.0))
+        yield from arm.pick("chip", pinch, grasp_offset_m=(0, 0, 0.005), lift_m=0.1)
+        drop = np.array([*env.container_xy, chip_grasp.CONTAINER_WALL_M + chip_grasp.CONTAINER_HEIGHT_M + chip_grasp.CHIP_HALF_M[2] + 0.01])
+        yield from arm.place("chip", pinch, drop, above_m=0.04, open_s=1.5, retreat_m=0.08)
+        yield from arm.move_joints(env.robots[0].home(), 1.5)
+        yield from arm.hold(2.0)
+
+
+EXPERTS: dict[str, type[ScriptedExpert]] = {
+    "PegInHole": PegInHoleExpert,
+    "CubeStack": CubeStackExpert,
+    "FruitPlace": FruitPlaceExpert,
+    "BimanualHandover": BimanualHandoverExpert,
+    "EggTransfer": EggTransferExpert,
+    "ChipGrasp": ChipGraspExpert,
+}
+
+
+def make_expert(task: str, env: ViHaTeleopEnv) -> ScriptedExpert:
+    if task not in EXPERTS:
+        raise KeyError(f"no scripted expert for {task!r}; available: {sorted(EXPERTS)}")
+    return EXPERTS[task](env)
