@@ -1,6 +1,55 @@
-"""Train a visual-tactile diffusion policy on a LeRobot dataset (the policy issue builds it)."""
+"""Train the visual-tactile (or vision-only) diffusion policy on a LeRobot dataset.
 
+    python train.py --dataset datasets/lerobot/peg_in_hole --modality visual_tactile \\
+        --config configs/policy/cpu-small.yaml --out runs/peg_vt [--steps N] [--seed S] \\
+        [--device auto|cpu|cuda] [--resume]
+
+Writes checkpoints, loss.csv/loss.png and `final/` (the EMA policy, loadable with
+`ViTacDiffusionPolicy.from_pretrained` or LeRobot's factory once `vihateleop_policy` is
+imported) into --out. On a single GPU the same command runs there (--device auto). For several
+GPUs, data-parallel training is not wired in yet: run one job per GPU (e.g. one modality each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
 import sys
 
+from vihateleop_policy.configuration_vitac import MODALITIES
+from vihateleop_policy.training import Trainer, TrainConfig, TrainingError, load_run_config
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", required=True, help="LeRobot dataset folder (vihateleop-convert output)")
+    parser.add_argument("--modality", choices=MODALITIES, default="visual_tactile")
+    parser.add_argument("--config", default="configs/policy/cpu-small.yaml", help="YAML with policy: and train: sections")
+    parser.add_argument("--out", required=True, help="run folder")
+    parser.add_argument("--steps", type=int, help="override train.steps")
+    parser.add_argument("--seed", type=int, help="override train.seed")
+    parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        policy_overrides, train_overrides = load_run_config(args.config)
+        if args.steps is not None:
+            train_overrides["steps"] = args.steps
+        if args.seed is not None:
+            train_overrides["seed"] = args.seed
+        train = dataclasses.replace(TrainConfig(), **train_overrides)
+        trainer = Trainer(args.dataset, args.out, args.modality, policy_overrides, train, args.device)
+        final = trainer.run(resume=args.resume)
+    except (TrainingError, FileNotFoundError) as err:
+        print(f"train.py: {err}", file=sys.stderr)
+        return 2
+    last = trainer.history[-1] if trainer.history else {}
+    print(json.dumps({"final": str(final), "steps": trainer.step, "last_loss": last.get("loss"), "samples_per_s": last.get("samples_per_s")}, indent=2))
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit("train.py: the policy (vihateleop_policy) is not implemented yet; see the project's open issues.")
+    sys.exit(main())

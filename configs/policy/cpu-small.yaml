@@ -1,0 +1,24 @@
+description: >
+  CPU default: a DP3-shaped point encoder (32-64-128, 64-d features) and a small U-Net
+  (32, 64, 128); trains in minutes on 2 cores.
+policy:
+  n_obs_steps: 2
+  horizon: 16
+  n_action_steps: 8
+  point_encoder_dims: [32, 64, 128]
+  point_feature_dim: 64
+  state_feature_dim: 32
+  down_dims: [32, 64, 128]
+  kernel_size: 5
+  n_groups: 8
+  diffusion_step_embed_dim: 64
+  num_train_timesteps: 100
+  num_inference_steps: 10
+train:
+  steps: 2000
+  batch_size: 64
+  lr: 0.0003
+  warmup_steps: 100
+  ema_decay: 0.995
+  checkpoint_every: 500
+  log_every: 20

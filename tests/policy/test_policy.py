@@ -1,0 +1,150 @@
+"""The vitac_diffusion policy learns, conditions on what it sees, saves, resumes, loads in LeRobot."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from conftest import TINY_POLICY, tiny_frames
+
+from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS
+from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
+from vihateleop_policy.training import Trainer, TrainConfig, TrainingError, load_run_config
+
+FAST = TrainConfig(steps=600, batch_size=32, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=600, log_every=50, seed=0)
+
+
+def _observation(episode: int, t: int) -> dict[str, torch.Tensor]:
+    frame = list(tiny_frames(episode))[t]
+    return {k: torch.from_numpy(v)[None] for k, v in frame.items() if k in (STATE, POINT_CLOUD, TACTILE_POINTS)}
+
+
+def _chunk(trainer: Trainer, episode: int, t: int, noise_seed: int = 0) -> torch.Tensor:
+    """Unnormalised chunk (n_action_steps, A) for frame t, both history steps = frame t - 1, t."""
+    frames = list(tiny_frames(episode))
+    batch = {k: torch.stack([torch.from_numpy(frames[max(t - 1, 0)][k]), torch.from_numpy(frames[t][k])])[None]
+             for k in trainer.policy.observation_keys}  # fmt: skip
+    batch = trainer.preprocessor(batch)
+    cfg = trainer.policy_cfg
+    noise = torch.randn((1, cfg.horizon, 4), generator=torch.Generator().manual_seed(noise_seed))
+    actions = trainer.ema.model.generate_actions(batch, noise)
+    return trainer.postprocessor(actions)[0]
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_dataset, tmp_path_factory):
+    trainer = Trainer(tiny_dataset, tmp_path_factory.mktemp("run") / "vt", "visual_tactile", TINY_POLICY, FAST, "cpu")
+    trainer.run(progress=False)
+    return trainer
+
+
+@pytest.fixture(scope="module")
+def trained_vision(tiny_dataset, tmp_path_factory):
+    trainer = Trainer(tiny_dataset, tmp_path_factory.mktemp("run") / "v", "vision", TINY_POLICY, FAST, "cpu")
+    trainer.run(progress=False)
+    return trainer
+
+
+def test_sampled_chunks_match_the_demonstrations(trained):
+    """Within 10% of the actions' standard deviation, on frames from every episode."""
+    actions = np.stack([f["action"] for e in range(4) for f in tiny_frames(e)])
+    std = actions.std(axis=0).mean()
+    errors = []
+    for episode in range(4):
+        frames = list(tiny_frames(episode))
+        for t in (3, 9, 14):
+            want = np.stack([frames[min(t + k, len(frames) - 1)]["action"] for k in range(4)])
+            errors.append(np.abs(_chunk(trained, episode, t).numpy() - want).mean())
+    assert np.mean(errors) < 0.1 * std, (np.mean(errors), std)
+    assert trained.history[-1]["loss"] < 0.3 * trained.history[0]["loss"]
+
+
+def test_swapping_observations_swaps_the_actions(trained):
+    frames = [list(tiny_frames(0))[5], list(tiny_frames(3))[5]]
+    batch = {k: torch.stack([torch.from_numpy(f[k]) for f in frames])[:, None].repeat(1, 2, *([1] * frames[0][k].ndim))
+             for k in trained.policy.observation_keys}  # fmt: skip
+    batch = trained.preprocessor(batch)
+    noise = torch.randn((2, 8, 4), generator=torch.Generator().manual_seed(1))
+    out = trained.ema.model.generate_actions(batch, noise)
+    swapped = trained.ema.model.generate_actions({k: v.flip(0) for k, v in batch.items() if torch.is_tensor(v)}, noise.flip(0))
+    torch.testing.assert_close(swapped, out.flip(0), atol=1e-5, rtol=1e-5)
+    assert (out[0] - out[1]).abs().mean() > 0.1  # different scenes, different actions
+
+
+def test_deformation_moves_the_visual_tactile_policy_and_not_the_vision_policy(trained, trained_vision):
+    for trainer, should_move in ((trained, True), (trained_vision, False)):
+        base = _observation(0, 8)
+        pressed = {k: v.clone() for k, v in base.items()}
+        pressed[TACTILE_POINTS][..., 3] += 1.5  # only the deformation column changes
+        outs = []
+        for obs in (base, pressed):
+            batch = {k: v[:, None].repeat(1, 2, *([1] * (v.ndim - 1))) for k, v in obs.items() if k in trainer.policy.observation_keys}
+            batch = trainer.preprocessor(batch)
+            noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(2))
+            outs.append(trainer.ema.model.generate_actions(batch, noise))
+        moved = (outs[0] - outs[1]).abs().max().item()
+        assert (moved > 0.05) if should_move else (moved == 0.0), (trainer.policy_cfg.modality, moved)
+
+
+def test_save_load_gives_the_same_actions_and_select_action_runs_the_queue(trained):
+    loaded = ViTacDiffusionPolicy.from_pretrained(trained.out / "final")
+    batch = trained.preprocessor({k: v[:, None].repeat(1, 2, *([1] * (v.ndim - 1))) for k, v in _observation(1, 4).items()})
+    noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(3))
+    torch.testing.assert_close(loaded.model.generate_actions(batch, noise), trained.ema.model.generate_actions(batch, noise))
+    loaded.reset()
+    obs = trained.preprocessor(_observation(1, 4))
+    first = [loaded.select_action(obs) for _ in range(4)]
+    assert all(a.shape == (1, 4) for a in first) and len(loaded._queues["action"]) == 0
+
+
+def test_lerobot_factory_loads_the_checkpoint_and_its_processors(trained):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    final = trained.out / "final"
+    cfg = PreTrainedConfig.from_pretrained(final)
+    assert cfg.type == "vitac_diffusion" and cfg.modality == "visual_tactile"
+    policy = get_policy_class(cfg.type).from_pretrained(final)
+    pre, post = make_pre_post_processors(cfg, pretrained_path=str(final))
+    raw = {k: v[0] for k, v in _observation(2, 6).items()}  # unbatched, as an env gives it
+    action = post(policy.select_action(pre(raw)))
+    assert action.shape == (1, 4) and torch.isfinite(action).all()
+
+
+def test_resume_continues_bit_for_bit(tiny_dataset, tmp_path):
+    config = dataclasses.replace(FAST, steps=6, checkpoint_every=3, log_every=1)
+    straight = Trainer(tiny_dataset, tmp_path / "straight", "visual_tactile", TINY_POLICY, config, "cpu")
+    straight.run(progress=False)
+    first = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, dataclasses.replace(config, steps=3), "cpu")
+    first.run(progress=False)
+    resumed = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, dataclasses.replace(config, steps=6), "cpu")
+    with pytest.raises(TrainingError, match="other settings"):
+        resumed.load_checkpoint()  # steps differ from the saved run config
+    resumed.run_config["train"]["steps"] = 3  # the same run, asked to go further
+    resumed.load_checkpoint()
+    resumed.run_config["train"]["steps"] = 6
+    resumed.train_cfg = config
+    while resumed.step < 6:
+        resumed.train_step()
+    for a, b in zip(straight.policy.state_dict().values(), resumed.policy.state_dict().values()):
+        assert torch.equal(a, b)
+    for a, b in zip(straight.ema.state_dict().values(), resumed.ema.state_dict().values()):
+        assert torch.equal(a, b)
+
+
+def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset, tmp_path):
+    with pytest.raises(TrainingError, match="observation.tactile_points"):
+        Trainer(tiny_dataset_without_tactile, tmp_path / "a", "visual_tactile", TINY_POLICY, FAST, "cpu")
+    Trainer(tiny_dataset_without_tactile, tmp_path / "b", "vision", TINY_POLICY, FAST, "cpu")  # vision needs no tactile
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("policy:\n  down_dim: [8]\n")
+    with pytest.raises(TrainingError, match="unknown policy keys \\['down_dim'\\]"):
+        load_run_config(bad)
+    with pytest.raises(TrainingError, match="horizon"):
+        Trainer(tiny_dataset, tmp_path / "c", "visual_tactile", TINY_POLICY | {"horizon": 7}, FAST, "cpu")
+    with pytest.raises(TrainingError, match="nothing to resume"):
+        Trainer(tiny_dataset, tmp_path / "d", "visual_tactile", TINY_POLICY, FAST, "cpu").run(resume=True, progress=False)
+    with pytest.raises(TrainingError, match="not a readable LeRobot dataset"):
+        Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")

@@ -1,0 +1,150 @@
+"""The extended 3D-ViTac policy: fused visual-tactile point clouds -> conditional 1D U-Net diffusion.
+
+Three layers, as in LeRobot's diffusion policy: `ViTacDiffusionPolicy` (queues, `select_action`,
+save/load), `ViTacDiffusionModel` (observation encoding, DDPM loss, DDIM sampling) and the leaf
+modules in `encoder.py` and `unet.py`. Batches hold normalised state and action (the processor's
+job) and raw point clouds in metres:
+
+    observation.state           (B, n_obs_steps, S)
+    observation.point_cloud     (B, n_obs_steps, N, 3)
+    observation.tactile_points  (B, n_obs_steps, M, 4)   visual-tactile only
+    action                      (B, horizon, A)           training only
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import torch
+from diffusers import DDIMScheduler, DDPMScheduler
+from lerobot.policies.pretrained import PreTrainedPolicy
+from torch import Tensor, nn
+
+from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
+from vihateleop_policy.encoder import PointEncoder, StateEncoder, fuse_points
+from vihateleop_policy.unet import ConditionalUnet1D
+
+
+class ViTacDiffusionModel(nn.Module):
+    def __init__(self, config: ViTacDiffusionConfig):
+        super().__init__()
+        self.config = config
+        state_dim = config.input_features[STATE].shape[0]
+        self.action_dim = config.output_features[ACTION].shape[0]
+        self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim)
+        self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
+        cond_dim = config.n_obs_steps * (config.point_feature_dim + config.state_feature_dim)
+        self.unet = ConditionalUnet1D(
+            self.action_dim, cond_dim, config.down_dims, config.kernel_size, config.n_groups, config.diffusion_step_embed_dim
+        )
+        self.register_buffer("workspace_min", torch.tensor(config.workspace_min_m, dtype=torch.float32), persistent=False)
+        self.register_buffer("workspace_max", torch.tensor(config.workspace_max_m, dtype=torch.float32), persistent=False)
+        schedule = dict(
+            num_train_timesteps=config.num_train_timesteps, beta_schedule=config.beta_schedule,
+            clip_sample=config.clip_sample, clip_sample_range=config.clip_sample_range, prediction_type=config.prediction_type,
+        )  # fmt: skip
+        self.train_scheduler = DDPMScheduler(**schedule)
+        self.sample_scheduler = DDIMScheduler(**schedule)
+
+    def encode(self, batch: dict[str, Tensor]) -> Tensor:
+        """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim))."""
+        cloud = batch[POINT_CLOUD]
+        B, T = cloud.shape[:2]
+        tactile = batch[TACTILE_POINTS].flatten(0, 1) if self.config.uses_tactile else None
+        points = fuse_points(cloud.flatten(0, 1), tactile, self.workspace_min, self.workspace_max, self.config.deformation_full_scale_mm)
+        features = torch.cat([self.point_encoder(points), self.state_encoder(batch[STATE].flatten(0, 1))], dim=-1)
+        return features.reshape(B, T * features.shape[-1])
+
+    def compute_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
+        """DDPM: noise the action chunk at a random step k, regress the noise (or the chunk)."""
+        actions = batch[ACTION]
+        condition = self.encode(batch)
+        noise = torch.randn(actions.shape, generator=generator, device=actions.device)
+        steps = torch.randint(0, self.config.num_train_timesteps, (actions.shape[0],), generator=generator, device=actions.device)
+        noisy = self.train_scheduler.add_noise(actions, noise, steps)
+        predicted = self.unet(noisy, steps, condition)
+        target = noise if self.config.prediction_type == "epsilon" else actions
+        loss = nn.functional.mse_loss(predicted, target, reduction="none")
+        if self.config.do_mask_loss_for_padding and f"{ACTION}_is_pad" in batch:
+            loss = loss * (~batch[f"{ACTION}_is_pad"]).unsqueeze(-1)
+        return loss.mean()
+
+    @torch.no_grad()
+    def sample(self, batch: dict[str, Tensor], noise: Tensor | None = None, generator: torch.Generator | None = None) -> Tensor:
+        """DDIM sampling of a full chunk (B, horizon, A), normalised actions."""
+        condition = self.encode(batch)
+        B = condition.shape[0]
+        shape = (B, self.config.horizon, self.action_dim)
+        sample = noise if noise is not None else torch.randn(shape, generator=generator, device=condition.device)
+        scheduler = self.sample_scheduler
+        scheduler.set_timesteps(self.config.num_inference_steps)
+        for k in scheduler.timesteps:
+            output = self.unet(sample, torch.full((B,), int(k), device=condition.device, dtype=torch.long), condition)
+            sample = scheduler.step(output, k, sample, generator=generator).prev_sample
+        return sample
+
+    def generate_actions(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """The executed part of a sampled chunk: (B, n_action_steps, A), from the current step on."""
+        chunk = self.sample(batch, noise)
+        start = self.config.n_obs_steps - 1
+        return chunk[:, start : start + self.config.n_action_steps]
+
+
+class ViTacDiffusionPolicy(PreTrainedPolicy):
+    """LeRobot policy: `select_action` keeps observation and action queues (receding horizon)."""
+
+    config_class = ViTacDiffusionConfig
+    name = "vitac_diffusion"
+
+    def __init__(self, config: ViTacDiffusionConfig, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.model = ViTacDiffusionModel(config)
+        self.reset()
+
+    @property
+    def observation_keys(self) -> tuple[str, ...]:
+        return self.config.required_inputs
+
+    def get_optim_params(self):
+        return self.parameters()
+
+    def reset(self) -> None:
+        """Clear the queues; call at every episode start."""
+        self._queues = {key: deque(maxlen=self.config.n_obs_steps) for key in self.observation_keys}
+        self._queues[ACTION] = deque(maxlen=self.config.n_action_steps)
+
+    def _stacked_observations(self) -> dict[str, Tensor]:
+        return {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """(B, n_action_steps, A) normalised actions for observations with a time axis, or from the queues."""
+        if batch[STATE].ndim == 2:  # single step: use the history in the queues
+            batch = self._stacked_observations()
+        return self.model.generate_actions(batch, noise)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """One action (B, A) for the current observation (B, ...) without a time axis.
+
+        The first call of an episode fills the observation history with copies of the first
+        observation; a new chunk is sampled whenever the executed part of the last one is used up.
+        """
+        missing = [k for k in self.observation_keys if k not in batch]
+        if missing:
+            raise KeyError(f"observation lacks {missing} (the {self.config.modality} policy needs {list(self.observation_keys)})")
+        for key in self.observation_keys:
+            queue = self._queues[key]
+            if not queue:
+                queue.extend([batch[key]] * queue.maxlen)
+            else:
+                queue.append(batch[key])
+        if not self._queues[ACTION]:
+            chunk = self.model.generate_actions(self._stacked_observations(), noise)
+            self._queues[ACTION].extend(chunk.transpose(0, 1))
+        return self._queues[ACTION].popleft()
+
+    def forward(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> tuple[Tensor, dict]:
+        loss = self.model.compute_loss(batch, generator)
+        return loss, {"loss": float(loss.detach())}

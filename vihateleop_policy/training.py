@@ -1,0 +1,338 @@
+"""Training loop of the vitac_diffusion policy: AdamW, cosine schedule with warm-up, EMA, clipping.
+
+Run layout (`out/`):
+
+    config.json                   the resolved run configuration (policy and training)
+    loss.csv, loss.png            step, loss, learning rate, samples/s
+    checkpoints/step_NNNNNN/      every `checkpoint_every` steps and at the end:
+        pretrained_model/         EMA weights as a LeRobot policy (config.json,
+                                  model.safetensors) + pre/post-processor pipelines
+        training_state.pt         raw and EMA weights, optimiser, scheduler, sampler and RNG
+                                  states, loss history
+    checkpoints/last              name of the newest complete checkpoint (written last)
+    final -> the last checkpoint's pretrained_model (a copy), the one evaluation uses
+
+Checkpoints are written into a temporary folder and renamed, so a killed run loses at most
+`checkpoint_every` steps; `resume=True` continues from `checkpoints/last` bit for bit (same
+batches, same noise) because every random stream (the window sampler, the torch generator for
+diffusion noise and steps) is part of the state.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import logging
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec
+
+logger = logging.getLogger("vihateleop.train")
+
+
+class TrainingError(ValueError):
+    """A run cannot start or resume: bad config, unsuitable dataset, mismatched checkpoint."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings (the policy's own settings live in `ViTacDiffusionConfig`).
+
+    Attributes:
+        steps: optimisation steps in all (a resumed run continues up to this number).
+        batch_size: windows per step.
+        lr, weight_decay, betas: AdamW.
+        warmup_steps: linear warm-up before the cosine decay to 0 at `steps`.
+        grad_clip_norm: global gradient-norm clip.
+        ema_decay: EMA of the weights, with the usual warm-up min(decay, (1 + t) / (10 + t)).
+        checkpoint_every: steps between checkpoints (a killed run loses at most this many).
+        log_every: steps between loss rows.
+        seed: seeds the model initialisation, the window order and the diffusion noise.
+        num_threads: torch CPU threads (1 on 2-core machines shared with simulation).
+    """
+
+    steps: int = 2000
+    batch_size: int = 64
+    lr: float = 1e-4
+    weight_decay: float = 1e-6
+    betas: tuple[float, float] = (0.95, 0.999)
+    warmup_steps: int = 100
+    grad_clip_norm: float = 1.0
+    ema_decay: float = 0.995
+    checkpoint_every: int = 500
+    log_every: int = 20
+    seed: int = 0
+    num_threads: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "checkpoint_every", "log_every", "num_threads"):
+            if int(getattr(self, name)) < 1:
+                raise TrainingError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.ema_decay < 1:
+            raise TrainingError(f"train.ema_decay must lie in [0, 1), got {self.ema_decay}")
+
+
+POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - {
+    "input_features", "output_features", "device", "modality", "push_to_hub", "repo_id", "pretrained_path",
+}  # fmt: skip
+TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
+
+
+def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Policy and train overrides from a YAML file with top-level `policy:` and `train:` sections.
+
+    Raises:
+        TrainingError: for unknown sections or keys (each named with the valid choices).
+    """
+    if path is None:
+        return {}, {}
+    import yaml
+
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    unknown = set(raw) - {"policy", "train", "description"}
+    if unknown:
+        raise TrainingError(f"{path}: unknown sections {sorted(unknown)}; allowed: policy, train, description")
+    policy, train = raw.get("policy") or {}, raw.get("train") or {}
+    for section, values, allowed in (("policy", policy, POLICY_KEYS), ("train", train, TRAIN_KEYS)):
+        bad = sorted(set(values) - allowed)
+        if bad:
+            raise TrainingError(f"{path}: unknown {section} keys {bad}; allowed: {sorted(allowed)}")
+    for key, value in list(policy.items()):
+        if isinstance(value, list):
+            policy[key] = tuple(value)
+    if "betas" in train:
+        train["betas"] = tuple(train["betas"])
+    return policy, train
+
+
+def _resolve_device(device: str) -> str:
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise TrainingError(f"device {device!r} requested but CUDA is not available")
+    return device
+
+
+def _ema_update(ema: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
+    with torch.no_grad():
+        for e, p in zip(ema.parameters(), model.parameters()):
+            e.mul_(decay).add_(p.detach(), alpha=1 - decay)
+
+
+def _atomic_dir_replace(tmp: Path, final: Path) -> None:
+    if final.exists():
+        old = final.with_name(f".{final.name}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+        os.replace(tmp, final)
+        shutil.rmtree(old)
+    else:
+        os.replace(tmp, final)
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class Trainer:
+    """One training run; `run()` trains to `train.steps`, resuming when asked."""
+
+    def __init__(
+        self,
+        dataset_root: str | Path,
+        out: str | Path,
+        modality: str,
+        policy_overrides: dict[str, Any] | None = None,
+        train: TrainConfig | None = None,
+        device: str = "auto",
+    ):
+        from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
+        from vihateleop_policy.processor_vitac import make_vitac_diffusion_pre_post_processors
+
+        self.out = Path(out)
+        self.train_cfg = train or TrainConfig()
+        torch.set_num_threads(self.train_cfg.num_threads)
+        self.device = _resolve_device(device)
+        from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+        try:
+            meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
+        except Exception as exc:
+            raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
+        try:
+            inputs, outputs = policy_features(meta.features, modality)
+        except KeyError as exc:
+            raise TrainingError(str(exc.args[0])) from exc
+        try:
+            self.policy_cfg = ViTacDiffusionConfig(
+                modality=modality, input_features=inputs, output_features=outputs, device=self.device, push_to_hub=False,
+                **(policy_overrides or {}),
+            )  # fmt: skip
+        except (TypeError, ValueError) as exc:
+            raise TrainingError(f"bad policy settings: {exc}") from exc
+        spec = WindowSpec(
+            n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
+            observation_keys=tuple(k for k in (STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
+        )  # fmt: skip
+        self.dataset = WindowDataset(dataset_root, spec)
+        stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in (STATE, "action")}
+        self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
+        torch.manual_seed(self.train_cfg.seed)
+        self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
+        self.ema = copy.deepcopy(self.policy).eval()
+        tc = self.train_cfg
+        self.optimizer = torch.optim.AdamW(self.policy.parameters(), lr=tc.lr, betas=tc.betas, weight_decay=tc.weight_decay)
+        from diffusers.optimization import get_cosine_schedule_with_warmup
+
+        self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
+        self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed)
+        self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1)
+        self.step = 0
+        self.history: list[dict[str, float]] = []
+        self.run_config = {
+            "dataset": str(Path(dataset_root).resolve()), "modality": modality, "device": self.device,
+            "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
+        }  # fmt: skip
+
+    # ------------------------------------------------------------------ checkpoints
+    def _state(self) -> dict[str, Any]:
+        return {
+            "step": self.step,
+            "model": self.policy.state_dict(),
+            "ema": self.ema.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "scheduler": self.scheduler.state_dict(),
+            "sampler": self.sampler.state(),
+            "generator": self.generator.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "history": self.history,
+            "run_config": self.run_config,
+        }
+
+    def save_checkpoint(self) -> Path:
+        ckpt_root = self.out / "checkpoints"
+        ckpt_root.mkdir(parents=True, exist_ok=True)
+        name = f"step_{self.step:06d}"
+        tmp = ckpt_root / f".{name}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        (tmp / "pretrained_model").mkdir(parents=True)
+        self.ema.save_pretrained(tmp / "pretrained_model")
+        self.preprocessor.save_pretrained(tmp / "pretrained_model")
+        self.postprocessor.save_pretrained(tmp / "pretrained_model")
+        torch.save(self._state(), tmp / "training_state.pt")
+        _atomic_dir_replace(tmp, ckpt_root / name)
+        _write_text_atomic(ckpt_root / "last", name)
+        return ckpt_root / name
+
+    def load_checkpoint(self) -> None:
+        last = self.out / "checkpoints" / "last"
+        if not last.is_file():
+            raise TrainingError(f"nothing to resume in {self.out} (no checkpoints/last)")
+        path = self.out / "checkpoints" / last.read_text().strip() / "training_state.pt"
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        saved = state["run_config"]
+        changed = {k for k in ("modality", "policy", "train") if saved.get(k) != self.run_config.get(k)}
+        if saved.get("dataset") != self.run_config["dataset"]:
+            changed.add("dataset")
+        if changed:
+            raise TrainingError(f"checkpoint {path} was made with other settings ({sorted(changed)} differ); start a new run or use them")
+        try:
+            self.policy.load_state_dict(state["model"])
+            self.ema.load_state_dict(state["ema"])
+        except RuntimeError as exc:
+            raise TrainingError(f"checkpoint {path} does not fit this model: {exc}") from exc
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.scheduler.load_state_dict(state["scheduler"])
+        self.sampler.load_state(state["sampler"])
+        self.generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+        self.history = state["history"]
+        self.step = state["step"]
+        logger.info("resumed %s at step %d", self.out, self.step)
+
+    # ------------------------------------------------------------------ loop
+    def train_step(self) -> float:
+        batch = self.sampler.next_batch()
+        batch = self.preprocessor(batch)
+        self.policy.train()
+        loss, _ = self.policy(batch, generator=self.generator)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.train_cfg.grad_clip_norm)
+        self.optimizer.step()
+        self.scheduler.step()
+        self.step += 1
+        decay = min(self.train_cfg.ema_decay, (1 + self.step) / (10 + self.step))
+        _ema_update(self.ema, self.policy, decay)
+        return float(loss.detach())
+
+    def run(self, resume: bool = False, progress: bool = True) -> Path:
+        """Train to `train.steps`; returns `out/final` (the EMA policy of the last checkpoint)."""
+        from tqdm import tqdm
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        if resume:
+            self.load_checkpoint()
+        elif (self.out / "checkpoints" / "last").exists():
+            raise TrainingError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
+        _write_text_atomic(self.out / "config.json", json.dumps(self.run_config, indent=2, default=str))
+        tc = self.train_cfg
+        bar = tqdm(total=tc.steps, initial=self.step, desc=f"train {self.policy_cfg.modality}", unit="step", disable=not progress)
+        window_start, window_steps, losses = time.perf_counter(), 0, []
+        while self.step < tc.steps:
+            losses.append(self.train_step())
+            window_steps += 1
+            bar.update()
+            if self.step % tc.log_every == 0 or self.step == tc.steps:
+                elapsed = time.perf_counter() - window_start
+                row = {"step": self.step, "loss": float(np.mean(losses)), "lr": self.scheduler.get_last_lr()[0],
+                       "samples_per_s": window_steps * tc.batch_size / max(elapsed, 1e-9)}  # fmt: skip
+                self.history.append(row)
+                bar.set_postfix(loss=f"{row['loss']:.4f}", samples_s=f"{row['samples_per_s']:.0f}")
+                window_start, window_steps, losses = time.perf_counter(), 0, []
+            if self.step % tc.checkpoint_every == 0 or self.step == tc.steps:
+                self.save_checkpoint()
+                self._write_curves()
+        bar.close()
+        last = self.out / "checkpoints" / (self.out / "checkpoints" / "last").read_text().strip()
+        tmp = self.out / ".final.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(last / "pretrained_model", tmp)
+        _atomic_dir_replace(tmp, self.out / "final")
+        self._write_curves()
+        return self.out / "final"
+
+    def _write_curves(self) -> None:
+        if not self.history:
+            return
+        tmp = self.out / ".loss.csv.tmp"
+        with open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(self.history[0]))
+            writer.writeheader()
+            writer.writerows(self.history)
+        os.replace(tmp, self.out / "loss.csv")
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        steps = [r["step"] for r in self.history]
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.plot(steps, [r["loss"] for r in self.history])
+        ax.set(xlabel="step", ylabel="diffusion loss (MSE)", yscale="log", title=f"{self.policy_cfg.modality} policy")
+        fig.tight_layout()
+        fig.savefig(self.out / ".loss.png.tmp.png", dpi=110)
+        plt.close(fig)
+        os.replace(self.out / ".loss.png.tmp.png", self.out / "loss.png")
