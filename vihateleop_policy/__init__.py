@@ -1,10 +1,11 @@
 """Extended 3D-ViTac visual-tactile diffusion policy, a LeRobot policy type ("vitac_diffusion").
 
-Importing the package registers the config with LeRobot, so `PreTrainedConfig.from_pretrained`,
-`lerobot.policies.factory.get_policy_class("vitac_diffusion")` and `make_pre_post_processors`
-find it.
+Importing the package registers the config and the custom processor step with LeRobot, so
+`PreTrainedConfig.from_pretrained`, `lerobot.policies.factory.get_policy_class("vitac_diffusion")`
+and `make_pre_post_processors(..., pretrained_path=...)` find them.
 """
 
 from vihateleop_policy.configuration_vitac import ViTacDiffusionConfig
+from vihateleop_policy.processor_vitac import AddPointBatchDimensionStep
 
-__all__ = ["ViTacDiffusionConfig"]
+__all__ = ["AddPointBatchDimensionStep", "ViTacDiffusionConfig"]

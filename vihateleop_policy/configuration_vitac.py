@@ -34,13 +34,18 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
     Args:
         modality: "visual_tactile" or "vision".
+        num_visual_points: use the first k points of the cloud (None: all). The sensor's cloud is
+            in farthest-point order, so its first k points are themselves an FPS sample of k.
+        tactile_pool: pool each pad's H x W taxels in k x k blocks (xyz mean, deformation max)
+            before fusion; 1 keeps every taxel. Needs `tactile_grid` = (P, H, W), which the
+            trainer takes from the dataset's `observation.tactile` feature.
         n_obs_steps, horizon, n_action_steps: observation history, predicted chunk and executed
             part of it, in 20 Hz steps. The chunk starts at the oldest observation step.
         point_encoder_dims: widths of the per-point MLP (each Linear + LayerNorm + ReLU), then
             max-pool over points and a projection to `point_feature_dim` (DP3-style).
         state_feature_dim: width of the state MLP.
-        down_dims, kernel_size, n_groups, diffusion_step_embed_dim: the conditional 1D U-Net
-            (FiLM conditioning on observation features and the diffusion step).
+        down_dims, kernel_size, n_groups, diffusion_step_embed_dim, unet_blocks_per_level: the
+            conditional 1D U-Net (FiLM conditioning on observation features and the diffusion step).
         num_train_timesteps, beta_schedule, prediction_type, clip_sample(_range): DDPM training;
             "sample" (predict the clean chunk, as DP3 does) converges several times faster than
             "epsilon" on small demo sets (measured on the test fixture: 2% vs 7% chunk error).
@@ -60,6 +65,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         }
     )
 
+    num_visual_points: int | None = None
+    tactile_pool: int = 1
+    tactile_grid: tuple[int, int, int] | None = None
+
     workspace_min_m: tuple[float, float, float] = (0.2, -0.4, 0.004)
     workspace_max_m: tuple[float, float, float] = (0.9, 0.4, 0.5)
     deformation_full_scale_mm: float = 2.5
@@ -71,6 +80,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     kernel_size: int = 5
     n_groups: int = 8
     diffusion_step_embed_dim: int = 128
+    unet_blocks_per_level: int = 2
 
     num_train_timesteps: int = 100
     num_inference_steps: int = 10
@@ -108,6 +118,17 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             )
         if any(lo >= hi for lo, hi in zip(self.workspace_min_m, self.workspace_max_m)):
             raise ValueError(f"workspace_min_m {self.workspace_min_m} must be below workspace_max_m {self.workspace_max_m}")
+        if self.num_visual_points is not None and self.num_visual_points < 1:
+            raise ValueError(f"num_visual_points must be >= 1 or None, got {self.num_visual_points}")
+        if self.tactile_pool < 1 or self.unet_blocks_per_level < 1:
+            raise ValueError("tactile_pool and unet_blocks_per_level must be >= 1")
+        if self.tactile_grid is not None:
+            self.tactile_grid = tuple(int(v) for v in self.tactile_grid)
+            _, rows, cols = self.tactile_grid
+            if rows % self.tactile_pool or cols % self.tactile_pool:
+                raise ValueError(f"tactile_pool ({self.tactile_pool}) must divide the taxel grid {self.tactile_grid[1:]}")
+        elif self.tactile_pool > 1 and self.uses_tactile:
+            raise ValueError("tactile_pool > 1 needs tactile_grid (P, H, W)")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 
@@ -129,6 +150,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError(f"{POINT_CLOUD} must be (N, 3), got {self.input_features[POINT_CLOUD].shape}")
         if self.uses_tactile and self.input_features[TACTILE_POINTS].shape[-1] != 4:
             raise ValueError(f"{TACTILE_POINTS} must be (M, 4), got {self.input_features[TACTILE_POINTS].shape}")
+        if self.uses_tactile and self.tactile_grid is not None:
+            P, H, W = self.tactile_grid
+            if self.input_features[TACTILE_POINTS].shape[0] != P * H * W:
+                raise ValueError(f"{TACTILE_POINTS} has {self.input_features[TACTILE_POINTS].shape[0]} taxels, tactile_grid {self.tactile_grid} says {P * H * W}")
 
     @property
     def observation_delta_indices(self) -> list[int]:

@@ -39,6 +39,18 @@ def fuse_points(
     return torch.cat([visual, tactile], dim=1)
 
 
+def pool_taxels(taxels: Tensor, grid: tuple[int, int, int], k: int) -> Tensor:
+    """(B, P*H*W, 4) taxels in row-major pad grids -> (B, P*(H/k)*(W/k), 4): xyz mean, deformation max."""
+    if k == 1:
+        return taxels
+    B = taxels.shape[0]
+    P, H, W = grid
+    blocks = taxels.reshape(B, P, H // k, k, W // k, k, 4)
+    xyz = blocks[..., :3].mean(dim=(3, 5))
+    deformation = blocks[..., 3:].amax(dim=(3, 5))
+    return torch.cat([xyz, deformation], dim=-1).reshape(B, -1, 4)
+
+
 class PointEncoder(nn.Module):
     """Per-point MLP (Linear + LayerNorm + ReLU per width), max-pool over points, projection.
 

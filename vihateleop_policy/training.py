@@ -175,10 +175,13 @@ class Trainer:
             inputs, outputs = policy_features(meta.features, modality)
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
+        overrides = dict(policy_overrides or {})
+        if "observation.tactile" in meta.features and "tactile_grid" not in overrides:
+            overrides["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
         try:
             self.policy_cfg = ViTacDiffusionConfig(
                 modality=modality, input_features=inputs, output_features=outputs, device=self.device, push_to_hub=False,
-                **(policy_overrides or {}),
+                **overrides,
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise TrainingError(f"bad policy settings: {exc}") from exc

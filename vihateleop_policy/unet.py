@@ -1,5 +1,9 @@
 """Conditional 1D U-Net over action sequences with FiLM conditioning (Diffusion Policy's denoiser).
 
+`blocks_per_level` residual blocks per resolution (Diffusion Policy uses 2); at batch 1 on a
+CPU every Conv1d costs about 60 us whatever its size, so one block per level nearly halves the
+latency of a denoising step.
+
 Input (B, T, A) noisy actions, the diffusion step k (B,) and a global condition (B, C) (the
 observation features); output (B, T, A), the predicted noise (or sample). Every residual block
 modulates its features as h <- gamma(c) * h + beta(c), with c = [embed(k), condition].
@@ -53,30 +57,38 @@ class FiLMResidualBlock(nn.Module):
 
 
 class ConditionalUnet1D(nn.Module):
-    def __init__(self, action_dim: int, cond_dim: int, down_dims: Sequence[int], kernel: int = 5, groups: int = 8, step_embed_dim: int = 128):
+    def __init__(
+        self, action_dim: int, cond_dim: int, down_dims: Sequence[int], kernel: int = 5, groups: int = 8,
+        step_embed_dim: int = 128, blocks_per_level: int = 2,
+    ):  # fmt: skip
         super().__init__()
         self.step_embed = nn.Sequential(
             SinusoidalEmbedding(step_embed_dim), nn.Linear(step_embed_dim, 4 * step_embed_dim), nn.Mish(),
             nn.Linear(4 * step_embed_dim, step_embed_dim),
         )  # fmt: skip
+        self.cond_dim = cond_dim
         c = step_embed_dim + cond_dim
         widths = [action_dim, *down_dims]
+        def blocks(w_in: int, w_out: int) -> nn.ModuleList:
+            return nn.ModuleList(
+                [FiLMResidualBlock(w_in, w_out, c, kernel, groups)]
+                + [FiLMResidualBlock(w_out, w_out, c, kernel, groups) for _ in range(blocks_per_level - 1)]
+            )
+
         self.down = nn.ModuleList()
+        self.downsample = nn.ModuleList()
         for i, (w_in, w_out) in enumerate(zip(widths[:-1], widths[1:])):
+            self.down.append(blocks(w_in, w_out))
             last = i == len(down_dims) - 1
-            self.down.append(nn.ModuleList([
-                FiLMResidualBlock(w_in, w_out, c, kernel, groups), FiLMResidualBlock(w_out, w_out, c, kernel, groups),
-                nn.Identity() if last else nn.Conv1d(w_out, w_out, 3, stride=2, padding=1),
-            ]))  # fmt: skip
+            self.downsample.append(nn.Identity() if last else nn.Conv1d(w_out, w_out, 3, stride=2, padding=1))
         mid = down_dims[-1]
-        self.mid = nn.ModuleList([FiLMResidualBlock(mid, mid, c, kernel, groups), FiLMResidualBlock(mid, mid, c, kernel, groups)])
+        self.mid = blocks(mid, mid)
         self.up = nn.ModuleList()
+        self.upsample = nn.ModuleList()
         reversed_dims = list(reversed(down_dims))
-        for i, (w_in, w_out) in enumerate(zip(reversed_dims[:-1], reversed_dims[1:])):
-            self.up.append(nn.ModuleList([
-                FiLMResidualBlock(2 * w_in, w_out, c, kernel, groups), FiLMResidualBlock(w_out, w_out, c, kernel, groups),
-                nn.ConvTranspose1d(w_out, w_out, 4, stride=2, padding=1),
-            ]))  # fmt: skip
+        for w_in, w_out in zip(reversed_dims[:-1], reversed_dims[1:]):
+            self.up.append(blocks(2 * w_in, w_out))
+            self.upsample.append(nn.ConvTranspose1d(w_out, w_out, 4, stride=2, padding=1))
         self.out = nn.Sequential(ConvBlock(down_dims[0], down_dims[0], kernel, groups), nn.Conv1d(down_dims[0], action_dim, 1))
 
     def forward(self, x: Tensor, k: Tensor, condition: Tensor) -> Tensor:
@@ -84,13 +96,16 @@ class ConditionalUnet1D(nn.Module):
         cond = torch.cat([self.step_embed(k), condition], dim=-1)
         h = x.transpose(1, 2)
         skips = []
-        for first, second, downsample in self.down:
-            h = second(first(h, cond), cond)
+        for level, downsample in zip(self.down, self.downsample):
+            for block in level:
+                h = block(h, cond)
             skips.append(h)
             h = downsample(h)
         for block in self.mid:
             h = block(h, cond)
-        for first, second, upsample in self.up:
+        for level, upsample in zip(self.up, self.upsample):
             h = torch.cat([h, skips.pop()], dim=1)
-            h = upsample(second(first(h, cond), cond))
+            for block in level:
+                h = block(h, cond)
+            h = upsample(h)
         return self.out(h).transpose(1, 2)

@@ -1,14 +1,18 @@
 description: >
-  CPU default: a DP3-shaped point encoder (32-64-128, 64-d features) and a small U-Net
-  (32, 64, 128); trains in minutes on 2 cores.
+  CPU default: a DP3-shaped point encoder (32-64-128, 64-d features) over the first 256 cloud
+  points and the taxels pooled 4 x 4 per pad (48 tactile points), and a U-Net (32, 64, 128) with
+  one residual block per level; trains at a few hundred samples/s on 2 cores.
 policy:
   n_obs_steps: 2
   horizon: 16
   n_action_steps: 8
+  num_visual_points: 256
+  tactile_pool: 4
   point_encoder_dims: [32, 64, 128]
   point_feature_dim: 64
   state_feature_dim: 32
   down_dims: [32, 64, 128]
+  unet_blocks_per_level: 1
   kernel_size: 5
   n_groups: 8
   diffusion_step_embed_dim: 64
@@ -22,3 +26,4 @@ train:
   ema_decay: 0.995
   checkpoint_every: 500
   log_every: 20
+  num_threads: 2
