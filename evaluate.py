@@ -1,6 +1,113 @@
-"""Roll out trained policies for 100-episode benchmarks (the evaluation issue builds it)."""
+"""Roll out trained policies: 100-episode benchmarks, vision-only against visual-tactile.
 
+    python evaluate.py --policy runs/peg_vt [--task PegInHole] --episodes 100 --seed 1000 \\
+        [--workers 2] [--videos 4] --out results/peg_vt.json
+    python evaluate.py --compare runs/peg_vision runs/peg_vt --episodes 100 --out results/peg/
+
+A run folder is evaluated through its `final/` checkpoint (never a best-of-history one); the task
+comes from the run's config unless given. Episode i uses seed `seed + i` for every policy, so the
+outcomes pair up; the seeds must not overlap the seeds the demonstrations were collected with.
+Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md` (like the
+paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
+the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
 import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from vihateleop_policy.report import MODALITY_LABEL, bar_chart, compare, machine, markdown_table, write_json
+from vihateleop_policy.rollout import run_episodes, summarise, timestamp
+
+
+def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
+    """(checkpoint folder, run config) of a run folder or of a checkpoint folder."""
+    run = Path(run)
+    checkpoint = run / "final" if (run / "final").is_dir() else run
+    config_path = run / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    if not (checkpoint / "model.safetensors").is_file():
+        raise FileNotFoundError(f"{run} holds no final checkpoint ({checkpoint}/model.safetensors)")
+    return checkpoint, config
+
+
+def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None) -> dict[str, Any]:
+    checkpoint, config = resolve(run)
+    task = task or config.get("task")
+    if not task:
+        raise ValueError(f"the task of {run} is unknown (no task in its config.json); pass --task")
+    demo_seeds = set(config.get("demo_seeds") or [])
+    overlap = sorted(demo_seeds & set(range(seed, seed + episodes)))
+    if overlap:
+        raise ValueError(f"evaluation seeds {overlap[:5]}... were used to collect {run}'s demonstrations; choose another --seed")
+    started = time.perf_counter()
+    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir)
+    return {
+        "run": str(run),
+        "checkpoint": str(checkpoint),
+        "task": task,
+        "modality": config.get("modality"),
+        "seeds": [seed, seed + episodes - 1],
+        "summary": summarise(results),
+        "episodes_detail": [r.to_dict() for r in results],
+        "wall_time_s": round(time.perf_counter() - started, 1),
+        "episodes_per_minute": round(60 * episodes / (time.perf_counter() - started), 2),
+        "workers": workers,
+        "machine": machine(),
+        "created_utc": timestamp(),
+        "command": " ".join(sys.argv),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--policy", help="run folder (or checkpoint folder) to evaluate")
+    which.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"), help="two runs, e.g. vision then visual-tactile")
+    parser.add_argument("--task", help="task name (default: the run's)")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i")
+    parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes")
+    parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
+    parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
+    args = parser.parse_args(argv)
+    try:
+        if args.policy:
+            out = Path(args.out)
+            report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
+                              out.with_suffix("") / "videos" if args.videos else None)  # fmt: skip
+            write_json(out, report)
+            print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
+            return 0
+        out = Path(args.out)
+        reports = []
+        for run in args.compare:
+            name = Path(run).name
+            reports.append(evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos,
+                                    out / "videos" / name if args.videos else None))  # fmt: skip
+            write_json(out / f"{name}.json", reports[-1])
+        if reports[0]["task"] != reports[1]["task"]:
+            raise ValueError(f"the runs are for different tasks ({reports[0]['task']} vs {reports[1]['task']})")
+        test = compare(*reports)
+        labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
+        row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
+        write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
+                                             "first": row["first"], "second": row["second"], "test": test,
+                                             "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
+        (out / "table.md").write_text(markdown_table([row]))
+        bar_chart(out / "success.png", [row])
+        print((out / "table.md").read_text())
+        print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if args.videos else ''})")
+        return 0
+    except (FileNotFoundError, ValueError) as err:
+        print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
+
 
 if __name__ == "__main__":
-    sys.exit("evaluate.py: the rollout benchmark is not implemented yet; see the project's open issues.")
+    sys.exit(main())

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job on built-in defaults. Extra arguments go to the showcase CLI.
+# The main job on built-in defaults: demos -> LeRobot dataset -> policy -> rollout report.
+# Extra arguments go to pipeline.py (see its --help).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
-exec .venv/bin/python -m vihateleop_envs.showcase "$@"
+exec .venv/bin/python pipeline.py "$@"

@@ -204,8 +204,13 @@ class Trainer:
         self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1)
         self.step = 0
         self.history: list[dict[str, float]] = []
+        from vihateleop_envs.demos.convert import dataset_provenance
+
+        provenance = dataset_provenance(dataset_root)
         self.run_config = {
-            "dataset": str(Path(dataset_root).resolve()), "modality": modality, "device": self.device,
+            "dataset": str(Path(dataset_root).resolve()), "task": provenance.get("task"),
+            "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
+            "modality": modality, "device": self.device,
             "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
         }  # fmt: skip
 

@@ -207,7 +207,7 @@ def convert(
     dataset = LeRobotDataset.create(
         repo_id, fps=FPS, features=features, root=staging, robot_type=robot_type, use_videos=False, video_backend="pyav"
     )
-    frames = 0
+    frames, seeds, sources = 0, [], []
     try:
         for path in tqdm(kept, desc=f"converting {raw_dir.name}", unit="ep", disable=not progress):
             episode = read_episode(path)
@@ -215,12 +215,14 @@ def convert(
                 dataset.add_frame(frame)
             dataset.save_episode()
             frames += episode.n_steps
+            seeds.append(int(episode.meta["seed"]))
+            sources.append(episode.meta["source"])
         dataset.finalize()
     except BaseException:
         dataset.finalize()
         shutil.rmtree(staging, ignore_errors=True)
         raise
-    _write_provenance(staging, raw_dir, kept, counts)
+    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources)
     if out_dir.exists():
         old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
         os.replace(out_dir, old)
@@ -231,10 +233,17 @@ def convert(
     return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
 
 
-def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int]) -> None:
+def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int], task: str, seeds: list[int], sources: list[str]) -> None:
     """meta/vihateleop_source.json: which raw episodes made the dataset (relative names only)."""
-    record = {"raw_folder": raw_dir.name, "episodes": [p.name for p in kept], "skipped": counts}
+    record = {"task": task, "raw_folder": raw_dir.name, "episodes": [p.name for p in kept], "seeds": seeds,
+              "sources": sorted(set(sources)), "skipped": counts}  # fmt: skip
     (root / "meta" / "vihateleop_source.json").write_text(json.dumps(record, indent=2))
+
+
+def dataset_provenance(root: Path | str) -> dict[str, Any]:
+    """What `_write_provenance` recorded for a converted dataset ({} for other datasets)."""
+    path = Path(root) / "meta" / "vihateleop_source.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def check(root: Path | str) -> dict[str, Any]:

@@ -1,0 +1,94 @@
+"""Benchmark reports: JSON, a Markdown table shaped like the paper's table V, and a bar chart."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+from vihateleop_envs.stats import fisher_exact, mcnemar_exact
+
+MODALITY_LABEL = {"vision": "Vision", "visual_tactile": "Visual-Tactile"}
+
+
+def machine() -> str:
+    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(payload, indent=2, default=str))
+    os.replace(tmp, path)
+    return path
+
+
+def compare(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
+    """Paired (McNemar, exact) and unpaired (Fisher) tests of two evaluations on the same seeds."""
+    seeds_a = [e["seed"] for e in first["episodes_detail"]]
+    seeds_b = [e["seed"] for e in second["episodes_detail"]]
+    if seeds_a != seeds_b:
+        raise ValueError("the two evaluations did not use the same seeds in the same order; they cannot be paired")
+    a = [e["success"] for e in first["episodes_detail"]]
+    b = [e["success"] for e in second["episodes_detail"]]
+    paired = mcnemar_exact(a, b)
+    sa, sb = first["summary"], second["summary"]
+    return {
+        "delta_success_rate": sb["success_rate"] - sa["success_rate"],
+        "mcnemar_exact_p": paired.p_value,
+        "discordant": {"only_first": paired.only_first, "only_second": paired.only_second},
+        "concordant": {"both": paired.both, "neither": paired.neither},
+        "fisher_exact_p": fisher_exact(sa["successes"], sa["episodes"], sb["successes"], sb["episodes"]),
+    }
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """rows: {"task", "first" (summary), "second" (summary), "labels", "test"} -> a table like table V."""
+    labels = rows[0]["labels"]
+    lines = [
+        f"| Task | {labels[0]} | {labels[1]} | Δ | McNemar p (exact) | Fisher p |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+
+    def cell(s: dict[str, Any]) -> str:
+        lo, hi = s["wilson_95"]
+        return f"{100 * s['success_rate']:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] ({s['successes']}/{s['episodes']})"
+
+    for r in rows:
+        delta = 100 * r["test"]["delta_success_rate"]
+        lines.append(
+            f"| {r['task']} | {cell(r['first'])} | {cell(r['second'])} | {delta:+.0f} pts | "
+            f"{r['test']['mcnemar_exact_p']:.3g} | {r['test']['fisher_exact_p']:.3g} |"
+        )
+    lines.append("")
+    lines.append("Success rate over the evaluation episodes with its 95% Wilson interval; Δ = second - first;")
+    lines.append("McNemar's exact test pairs the episodes by seed, Fisher's exact test treats them as unpaired.")
+    return "\n".join(lines) + "\n"
+
+
+def bar_chart(path: Path, rows: list[dict[str, Any]]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    labels = rows[0]["labels"]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(rows), 3.6))
+    for j, (key, colour) in enumerate((("first", "#8c9bb5"), ("second", "#d9603b"))):
+        rates = np.array([r[key]["success_rate"] for r in rows]) * 100
+        lo = np.array([r[key]["wilson_95"][0] for r in rows]) * 100
+        hi = np.array([r[key]["wilson_95"][1] for r in rows]) * 100
+        ax.bar(x + (j - 0.5) * 0.36, rates, 0.36, yerr=[rates - lo, hi - rates], capsize=3, label=labels[j], color=colour)
+    ax.set_xticks(x, [r["task"] for r in rows])
+    ax.set_ylabel("success rate [%] (95% Wilson)")
+    ax.set_ylim(0, 100)
+    ax.legend(frameon=False)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

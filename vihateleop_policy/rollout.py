@@ -1,0 +1,199 @@
+"""Roll a trained policy out in the task envs: batched inference over Gymnasium vector envs.
+
+Episodes run in lock-step batches of `workers` envs (`AsyncVectorEnv` for workers > 1, one
+process each, autoreset off): every env of a batch is reset with its own seed, the policy acts
+for all of them at once (receding-horizon chunks through `select_action`), and an env that has
+finished keeps being stepped, its outcome already recorded, until the slowest one ends.
+Episode i uses seed `seed + i`, so two policies evaluated with the same seed see the same starts.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+ENV_TO_POLICY = {
+    "agent_pos": "observation.state",
+    "point_cloud": "observation.point_cloud",
+    "tactile_points": "observation.tactile_points",
+}
+
+
+@dataclass
+class EpisodeResult:
+    index: int
+    seed: int
+    success: bool
+    failure: str | None
+    length: int
+    completion_time_s: float | None
+    peak_contact_force_n: float
+    """Largest normal force on any pad face during the episode (N)."""
+    peak_finger_force_n: float | None
+    """Fragile tasks: the largest single-finger force on the object (N, checked at 500 Hz)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class PolicyRunner:
+    """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations."""
+
+    def __init__(self, checkpoint: str | Path, batch_size: int, device: str = "cpu", freeze: bool = True):
+        import vihateleop_policy  # noqa: F401  (registers the policy type and its processor step)
+        from lerobot.policies.factory import make_pre_post_processors
+
+        from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
+
+        self.checkpoint = Path(checkpoint)
+        if not (self.checkpoint / "model.safetensors").is_file():
+            raise FileNotFoundError(f"{self.checkpoint} is not a policy checkpoint (no model.safetensors)")
+        self.policy = ViTacDiffusionPolicy.from_pretrained(self.checkpoint)
+        self.policy.config.device = device
+        self.policy.to(device)
+        self.pre, self.post = make_pre_post_processors(
+            self.policy.config, pretrained_path=str(self.checkpoint),
+            preprocessor_overrides={"device_processor": {"device": device}},
+        )  # fmt: skip
+        if freeze:
+            self.policy.model.freeze_for_inference(batch_size)
+        self.keys = {env_key: key for env_key, key in ENV_TO_POLICY.items() if key in self.policy.observation_keys}
+
+    @property
+    def modality(self) -> str:
+        return self.policy.config.modality
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """Batched env observations (W, ...) -> joint targets (W, A) float32."""
+        batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
+        with torch.no_grad():
+            action = self.post(self.policy.select_action(self.pre(batch)))
+        return action.cpu().numpy().astype(np.float32)
+
+
+def _scalar(info: dict[str, Any], key: str, i: int, default=None):
+    if key not in info:
+        return default
+    mask = info.get(f"_{key}")
+    if mask is not None and not mask[i]:
+        return default
+    value = info[key][i]
+    return value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
+
+
+def run_episodes(
+    checkpoint: str | Path,
+    task: str,
+    episodes: int,
+    seed: int,
+    workers: int = 1,
+    videos: int = 0,
+    video_dir: str | Path | None = None,
+    progress: bool = True,
+) -> list[EpisodeResult]:
+    """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1."""
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+    from tqdm import tqdm
+
+    import vihateleop_envs
+
+    torch.set_num_threads(1)
+    env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
+    envs = gym.make_vec(
+        vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
+        vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED}, **env_kwargs,
+    )  # fmt: skip
+    runner = PolicyRunner(checkpoint, workers)
+    dt = float(envs.get_attr("control_dt_s")[0])
+    results: list[EpisodeResult] = []
+    bar = tqdm(total=episodes, desc=f"eval {task} ({runner.modality})", unit="ep", disable=not progress)
+    try:
+        for start in range(0, episodes, workers):
+            indices = list(range(start, min(start + workers, episodes)))
+            seeds = [seed + i for i in indices] + [seed + indices[-1]] * (workers - len(indices))
+            obs, _ = envs.reset(seed=seeds)
+            runner.reset()
+            done = np.zeros(workers, bool)
+            done[len(indices) :] = True  # padding envs of a short last batch
+            steps = np.zeros(workers, int)
+            first_success = [None] * workers
+            peak_pad = np.zeros(workers)
+            peak_finger = [None] * workers
+            frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
+            outcome: dict[int, EpisodeResult] = {}
+            while not done.all():
+                action = runner.act(obs)
+                obs, _, terminated, truncated, info = envs.step(action)
+                if frames and steps.max() % 2 == 0:
+                    rendered = envs.render()
+                    for k in frames:
+                        if not done[k]:
+                            frames[k].append(rendered[k])
+                for k in np.flatnonzero(~done):
+                    steps[k] += 1
+                    pads = _scalar(info, "pad_force_n", k)
+                    if pads is not None:
+                        peak_pad[k] = max(peak_pad[k], float(np.max(pads)))
+                    finger = _scalar(info, "peak_finger_force_n", k)
+                    if finger is not None:
+                        peak_finger[k] = float(finger)
+                    if first_success[k] is None and bool(_scalar(info, "is_success", k, False)):
+                        first_success[k] = steps[k]
+                    if terminated[k] or truncated[k]:
+                        done[k] = True
+                        success = first_success[k] is not None
+                        failure = None if success else (_scalar(info, "failure", k) or _scalar(info, "truncation_reason", k) or "unknown")
+                        outcome[k] = EpisodeResult(
+                            index=indices[k], seed=seeds[k], success=success, failure=failure, length=int(steps[k]),
+                            completion_time_s=round(first_success[k] * dt, 3) if success else None,
+                            peak_contact_force_n=round(float(peak_pad[k]), 4), peak_finger_force_n=peak_finger[k],
+                        )  # fmt: skip
+                        bar.update()
+            results.extend(outcome[k] for k in range(len(indices)))
+            bar.set_postfix(success=f"{sum(r.success for r in results)}/{len(results)}")
+            if video_dir is not None and frames:
+                import imageio.v2 as imageio
+
+                Path(video_dir).mkdir(parents=True, exist_ok=True)
+                for k, clip in frames.items():
+                    if clip:
+                        imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seeds[k]}.mp4", clip, fps=10, macro_block_size=8)
+    finally:
+        bar.close()
+        envs.close()
+    return results
+
+
+def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
+    from vihateleop_envs.stats import wilson_interval
+
+    n = len(results)
+    k = sum(r.success for r in results)
+    low, high = wilson_interval(k, n)
+    times = [r.completion_time_s for r in results if r.success]
+    failures: dict[str, int] = {}
+    for r in results:
+        if not r.success:
+            failures[r.failure] = failures.get(r.failure, 0) + 1
+    return {
+        "episodes": n,
+        "successes": k,
+        "success_rate": k / n if n else 0.0,
+        "wilson_95": [low, high],
+        "mean_completion_time_s": float(np.mean(times)) if times else None,
+        "failure_reasons": failures,
+        "mean_length_steps": float(np.mean([r.length for r in results])) if results else None,
+    }
+
+
+def timestamp() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
