@@ -13,6 +13,7 @@ job) and raw point clouds in metres:
 
 from __future__ import annotations
 
+import warnings
 from collections import deque
 
 import torch
@@ -59,7 +60,10 @@ class ViTacDiffusionModel(nn.Module):
             torch.zeros(batch_size, dtype=torch.long, device=self.workspace_min.device),
             torch.zeros(batch_size, self.unet.cond_dim, device=self.workspace_min.device),
         )  # fmt: skip
-        with torch.no_grad():
+        with torch.no_grad(), warnings.catch_warnings():
+            # TorchScript is deprecated in favour of torch.compile, whose CPU start-up (tens of
+            # seconds) costs more than a whole short evaluation; tracing still works and is exact.
+            warnings.simplefilter("ignore", DeprecationWarning)
             self._traced_unet = torch.jit.freeze(torch.jit.trace(self.unet, dummy))
         self._traced_batch = batch_size
 

@@ -68,14 +68,21 @@ class PolicyRunner:
     def modality(self) -> str:
         return self.policy.config.modality
 
-    def reset(self) -> None:
+    def reset(self, seeds: list[int]) -> None:
+        """New episodes: clear the queues; one noise stream per env, seeded by its episode's seed,
+        so an episode's outcome does not depend on which other episodes share its batch."""
         self.policy.reset()
+        self._generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Batched env observations (W, ...) -> joint targets (W, A) float32."""
         batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
+        noise = None
+        if not self.policy._queues["action"]:  # a new chunk will be sampled
+            shape = (self.policy.config.horizon, self.policy.config.output_features["action"].shape[0])
+            noise = torch.stack([torch.randn(shape, generator=g) for g in self._generators])
         with torch.no_grad():
-            action = self.post(self.policy.select_action(self.pre(batch)))
+            action = self.post(self.policy.select_action(self.pre(batch), noise=noise))
         return action.cpu().numpy().astype(np.float32)
 
 
@@ -98,8 +105,12 @@ def run_episodes(
     videos: int = 0,
     video_dir: str | Path | None = None,
     progress: bool = True,
+    max_steps: int | None = None,
 ) -> list[EpisodeResult]:
-    """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1."""
+    """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
+
+    `max_steps` shortens the task's time limit (for quick checks; reports use the task's own).
+    """
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
     from tqdm import tqdm
@@ -108,6 +119,8 @@ def run_episodes(
 
     torch.set_num_threads(1)
     env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
+    if max_steps is not None:
+        env_kwargs["max_episode_steps"] = max_steps
     envs = gym.make_vec(
         vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
         vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED}, **env_kwargs,
@@ -121,7 +134,7 @@ def run_episodes(
             indices = list(range(start, min(start + workers, episodes)))
             seeds = [seed + i for i in indices] + [seed + indices[-1]] * (workers - len(indices))
             obs, _ = envs.reset(seed=seeds)
-            runner.reset()
+            runner.reset(seeds)
             done = np.zeros(workers, bool)
             done[len(indices) :] = True  # padding envs of a short last batch
             steps = np.zeros(workers, int)
@@ -151,7 +164,9 @@ def run_episodes(
                     if terminated[k] or truncated[k]:
                         done[k] = True
                         success = first_success[k] is not None
-                        failure = None if success else (_scalar(info, "failure", k) or _scalar(info, "truncation_reason", k) or "unknown")
+                        failure = None
+                        if not success:
+                            failure = _scalar(info, "failure", k) or _scalar(info, "truncation_reason", k) or ("time_limit" if truncated[k] else "unknown")
                         outcome[k] = EpisodeResult(
                             index=indices[k], seed=seeds[k], success=success, failure=failure, length=int(steps[k]),
                             completion_time_s=round(first_success[k] * dt, 3) if success else None,

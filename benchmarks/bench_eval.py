@@ -1,0 +1,38 @@
+"""Evaluation throughput: episodes per minute with 1 and 2 worker processes.
+
+    python benchmarks/bench_eval.py --policy runs/PegInHole_visual_tactile [--task PegInHole] [--episodes 4]
+
+Episodes run to their end as they would in a report (a failing policy runs to the time limit,
+the slow case). Prints episodes/min for each worker count and the speed-up of 2 over 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from evaluate import resolve
+from vihateleop_policy.rollout import run_episodes
+
+
+def measure(policy: str, task: str | None, episodes: int) -> dict:
+    checkpoint, config = resolve(policy)
+    task = task or config["task"]
+    rates = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        results = run_episodes(checkpoint, task, episodes, seed=5000, workers=workers, progress=False)
+        minutes = (time.perf_counter() - t0) / 60
+        rates[workers] = {"episodes_per_min": round(episodes / minutes, 2), "mean_steps": sum(r.length for r in results) / episodes}
+    return {"policy": policy, "task": task, "episodes": episodes, "workers": rates,
+            "speedup_2_over_1": round(rates[2]["episodes_per_min"] / rates[1]["episodes_per_min"], 2)}  # fmt: skip
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy", required=True)
+    parser.add_argument("--task")
+    parser.add_argument("--episodes", type=int, default=4)
+    args = parser.parse_args()
+    print(json.dumps(measure(args.policy, args.task, args.episodes), indent=2))

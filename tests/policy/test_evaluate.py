@@ -1,0 +1,110 @@
+"""evaluate.py end to end on a tiny trained policy, report arithmetic, and the statistics."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+import evaluate as evaluate_cli
+from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.convert import convert
+from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilcoxon_signed_rank, wilson_interval
+from vihateleop_policy.rollout import run_episodes, summarise
+from vihateleop_policy.training import Trainer, TrainConfig
+
+TINY = dict(point_encoder_dims=(16,), point_feature_dim=16, state_feature_dim=8, down_dims=(16, 32), kernel_size=3,
+            n_groups=4, diffusion_step_embed_dim=16, num_visual_points=64, tactile_pool=4)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two tiny policies (vision, visual-tactile) trained for a few steps on real ChipGrasp demos."""
+    root = tmp_path_factory.mktemp("eval")
+    collect("ChipGrasp", 1, root / "raw", seed=0, progress=False)
+    convert(root / "raw", root / "data", progress=False)
+    train = TrainConfig(steps=4, batch_size=8, checkpoint_every=4, log_every=2)
+    out = {}
+    for modality in ("vision", "visual_tactile"):
+        Trainer(root / "data", root / modality, modality, TINY, train, "cpu").run(progress=False)
+        out[modality] = root / modality
+    return out
+
+
+def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
+    first = run_episodes(runs["visual_tactile"] / "final", "ChipGrasp", 3, seed=1000, workers=2, progress=False, max_steps=25)
+    again = run_episodes(runs["visual_tactile"] / "final", "ChipGrasp", 3, seed=1000, workers=1, progress=False, max_steps=25)
+    assert [r.to_dict() for r in first] == [r.to_dict() for r in again]  # same seeds, same outcomes, any batching
+    assert [r.seed for r in first] == [1000, 1001, 1002]
+    assert all(r.length == 25 and r.failure == "time_limit" for r in first if not r.success)
+    summary = summarise(first)
+    k = sum(r.success for r in first)
+    assert summary["episodes"] == 3 and summary["successes"] == k and summary["success_rate"] == k / 3
+    assert summary["wilson_95"] == list(wilson_interval(k, 3))
+    assert sum(summary["failure_reasons"].values()) == 3 - k
+
+
+def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
+    import vihateleop_policy.rollout as rollout
+
+    original = rollout.run_episodes
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: original(*a, **kw, max_steps=20, progress=False))
+    out = tmp_path / "cmp"
+    code = evaluate_cli.main(["--compare", str(runs["vision"]), str(runs["visual_tactile"]), "--episodes", "2",
+                              "--seed", "1000", "--workers", "2", "--videos", "1", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    comparison = json.loads((out / "comparison.json").read_text())
+    assert comparison["task"] == "ChipGrasp" and comparison["labels"] == ["Vision", "Visual-Tactile"]
+    table = (out / "table.md").read_text()
+    assert "| ChipGrasp |" in table and "McNemar" in table
+    assert (out / "success.png").stat().st_size > 1000
+    assert list((out / "videos" / "vision").glob("*.mp4")) and list((out / "videos" / "visual_tactile").glob("*.mp4"))
+    first = json.loads((out / "vision.json").read_text())
+    assert first["seeds"] == [1000, 1001] and first["checkpoint"].endswith("final")
+
+
+def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
+    assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
+
+
+# ---------------------------------------------------------------- statistics against the formulas
+@pytest.mark.parametrize("k, n", [(0, 10), (3, 10), (10, 10), (27, 100), (50, 100)])
+def test_wilson_interval_matches_its_formula(k, n):
+    z = sps.norm.ppf(0.975)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    np.testing.assert_allclose(wilson_interval(k, n), (centre - half, centre + half), atol=1e-12)
+
+
+@pytest.mark.parametrize("only_first, only_second", [(0, 0), (1, 0), (3, 9), (10, 17), (5, 5)])
+def test_exact_mcnemar_matches_the_binomial_sum(only_first, only_second):
+    a = [True] * only_first + [False] * only_second + [True] * 4 + [False] * 6
+    b = [False] * only_first + [True] * only_second + [True] * 4 + [False] * 6
+    n = only_first + only_second
+    expected = 1.0 if n == 0 else min(1.0, 2 * sum(math.comb(n, i) for i in range(min(only_first, only_second) + 1)) / 2**n)
+    test = mcnemar_exact(a, b)
+    assert (test.only_first, test.only_second, test.both, test.neither) == (only_first, only_second, 4, 6)
+    assert test.p_value == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize("table", [(10, 100, 27, 100), (3, 10, 9, 10), (0, 5, 5, 5)])
+def test_fisher_matches_the_hypergeometric_sum(table):
+    k1, n1, k2, n2 = table
+    total_success = k1 + k2
+    dist = sps.hypergeom(n1 + n2, total_success, n1)
+    observed = dist.pmf(k1)
+    expected = sum(dist.pmf(x) for x in range(max(0, total_success - n2), min(n1, total_success) + 1) if dist.pmf(x) <= observed * (1 + 1e-7))
+    assert fisher_exact(*table) == pytest.approx(expected, rel=1e-9)
+
+
+def test_wilcoxon_handles_ties_and_zero_differences_as_stated():
+    x = [3, 4, 4, 5, 2, 3, 4, 5, 5]
+    y = [2, 4, 3, 3, 2, 2, 3, 4, 3]
+    for method in ("wilcox", "pratt", "zsplit"):
+        assert wilcoxon_signed_rank(x, y, method) == pytest.approx(sps.wilcoxon(x, y, zero_method=method).pvalue)
+    assert wilcoxon_signed_rank([1, 2], [1, 2]) is None
