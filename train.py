@@ -6,8 +6,10 @@
 
 Writes checkpoints, loss.csv/loss.png and `final/` (the EMA policy, loadable with
 `ViTacDiffusionPolicy.from_pretrained` or LeRobot's factory once `vihateleop_policy` is
-imported) into --out. On a single GPU the same command runs there (--device auto). For several
-GPUs, data-parallel training is not wired in yet: run one job per GPU (e.g. one modality each).
+imported) into --out. On a single GPU the same command runs there (--device auto). On several
+GPUs, launch it data-parallel with torchrun (batch_size is the global batch):
+
+    torchrun --standalone --nproc_per_node=4 train.py --dataset ... --out runs/peg_vt --device cuda
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     except (TrainingError, FileNotFoundError) as err:
         print(f"train.py: {err}", file=sys.stderr)
         return 2
+    if trainer.rank != 0:
+        return 0
     last = trainer.history[-1] if trainer.history else {}
     print(json.dumps({"final": str(final), "steps": trainer.step, "last_loss": last.get("loss"), "samples_per_s": last.get("samples_per_s")}, indent=2))
     return 0

@@ -16,6 +16,11 @@ Checkpoints are written into a temporary folder and renamed, so a killed run los
 `checkpoint_every` steps; `resume=True` continues from `checkpoints/last` bit for bit (same
 batches, same noise) because every random stream (the window sampler, the torch generator for
 diffusion noise and steps) is part of the state.
+
+Data-parallel training: launched by `torchrun --nproc_per_node=K train.py ...` (one process
+per GPU, or per CPU worker with the gloo backend), each rank takes every K-th window of the same
+global batch (`batch_size` is the global batch), gradients are averaged by
+DistributedDataParallel, and rank 0 writes checkpoints (with every rank's noise-generator state).
 """
 
 from __future__ import annotations
@@ -165,6 +170,19 @@ class Trainer:
         self.train_cfg = train or TrainConfig()
         torch.set_num_threads(self.train_cfg.num_threads)
         self.device = _resolve_device(device)
+        self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        if self.world_size > 1:
+            import torch.distributed as dist
+
+            if self.train_cfg.batch_size % self.world_size:
+                raise TrainingError(f"train.batch_size ({self.train_cfg.batch_size}) must be a multiple of the {self.world_size} processes")
+            if self.device.startswith("cuda"):
+                local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+                self.device = f"cuda:{local_rank}"
+                torch.cuda.set_device(local_rank)
+            if not dist.is_initialized():
+                dist.init_process_group("nccl" if self.device.startswith("cuda") else "gloo")
         from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
         try:
@@ -195,13 +213,18 @@ class Trainer:
         torch.manual_seed(self.train_cfg.seed)
         self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
         self.ema = copy.deepcopy(self.policy).eval()
+        self.model = self.policy
+        if self.world_size > 1:
+            from torch.nn.parallel import DistributedDataParallel
+
+            self.model = DistributedDataParallel(self.policy)
         tc = self.train_cfg
         self.optimizer = torch.optim.AdamW(self.policy.parameters(), lr=tc.lr, betas=tc.betas, weight_decay=tc.weight_decay)
         from diffusers.optimization import get_cosine_schedule_with_warmup
 
         self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
         self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed)
-        self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1)
+        self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1 + self.rank)
         self.step = 0
         self.history: list[dict[str, float]] = []
         from vihateleop_envs.demos.convert import dataset_provenance
@@ -223,25 +246,46 @@ class Trainer:
             "optimizer": self.optimizer.state_dict(),
             "scheduler": self.scheduler.state_dict(),
             "sampler": self.sampler.state(),
-            "generator": self.generator.get_state(),
+            "generators": self._gather(self.generator.get_state()),
             "torch_rng": torch.get_rng_state(),
             "history": self.history,
             "run_config": self.run_config,
         }
 
+    def _gather(self, value):
+        """[value of rank 0, ..., value of rank K-1] (a one-element list without distribution)."""
+        if self.world_size == 1:
+            return [value]
+        import torch.distributed as dist
+
+        out = [None] * self.world_size
+        dist.all_gather_object(out, value)
+        return out
+
+    def _barrier(self) -> None:
+        if self.world_size > 1:
+            import torch.distributed as dist
+
+            dist.barrier()
+
     def save_checkpoint(self) -> Path:
+        state = self._state()  # collective: every rank takes part
         ckpt_root = self.out / "checkpoints"
-        ckpt_root.mkdir(parents=True, exist_ok=True)
         name = f"step_{self.step:06d}"
+        if self.rank != 0:
+            self._barrier()
+            return ckpt_root / name
+        ckpt_root.mkdir(parents=True, exist_ok=True)
         tmp = ckpt_root / f".{name}.tmp"
         shutil.rmtree(tmp, ignore_errors=True)
         (tmp / "pretrained_model").mkdir(parents=True)
         self.ema.save_pretrained(tmp / "pretrained_model")
         self.preprocessor.save_pretrained(tmp / "pretrained_model")
         self.postprocessor.save_pretrained(tmp / "pretrained_model")
-        torch.save(self._state(), tmp / "training_state.pt")
+        torch.save(state, tmp / "training_state.pt")
         _atomic_dir_replace(tmp, ckpt_root / name)
         _write_text_atomic(ckpt_root / "last", name)
+        self._barrier()
         return ckpt_root / name
 
     def load_checkpoint(self) -> None:
@@ -264,7 +308,10 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.scheduler.load_state_dict(state["scheduler"])
         self.sampler.load_state(state["sampler"])
-        self.generator.set_state(state["generator"])
+        generators = state["generators"]
+        if len(generators) != self.world_size:
+            raise TrainingError(f"checkpoint {path} was written by {len(generators)} processes, this run has {self.world_size}")
+        self.generator.set_state(generators[self.rank])
         torch.set_rng_state(state["torch_rng"])
         self.history = state["history"]
         self.step = state["step"]
@@ -272,10 +319,10 @@ class Trainer:
 
     # ------------------------------------------------------------------ loop
     def train_step(self) -> float:
-        batch = self.sampler.next_batch()
-        batch = self.preprocessor(batch)
+        indices = self.sampler.next_indices()[self.rank :: self.world_size]
+        batch = self.preprocessor(self.dataset.batch(indices))
         self.policy.train()
-        loss, _ = self.policy(batch, generator=self.generator)
+        loss, _ = self.model(batch, generator=self.generator)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.train_cfg.grad_clip_norm)
@@ -295,9 +342,10 @@ class Trainer:
             self.load_checkpoint()
         elif (self.out / "checkpoints" / "last").exists():
             raise TrainingError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
-        _write_text_atomic(self.out / "config.json", json.dumps(self.run_config, indent=2, default=str))
+        if self.rank == 0:
+            _write_text_atomic(self.out / "config.json", json.dumps(self.run_config, indent=2, default=str))
         tc = self.train_cfg
-        bar = tqdm(total=tc.steps, initial=self.step, desc=f"train {self.policy_cfg.modality}", unit="step", disable=not progress)
+        bar = tqdm(total=tc.steps, initial=self.step, desc=f"train {self.policy_cfg.modality}", unit="step", disable=not progress or self.rank != 0)
         window_start, window_steps, losses = time.perf_counter(), 0, []
         while self.step < tc.steps:
             losses.append(self.train_step())
@@ -312,14 +360,17 @@ class Trainer:
                 window_start, window_steps, losses = time.perf_counter(), 0, []
             if self.step % tc.checkpoint_every == 0 or self.step == tc.steps:
                 self.save_checkpoint()
-                self._write_curves()
+                if self.rank == 0:
+                    self._write_curves()
         bar.close()
-        last = self.out / "checkpoints" / (self.out / "checkpoints" / "last").read_text().strip()
-        tmp = self.out / ".final.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(last / "pretrained_model", tmp)
-        _atomic_dir_replace(tmp, self.out / "final")
-        self._write_curves()
+        if self.rank == 0:
+            last = self.out / "checkpoints" / (self.out / "checkpoints" / "last").read_text().strip()
+            tmp = self.out / ".final.tmp"
+            shutil.rmtree(tmp, ignore_errors=True)
+            shutil.copytree(last / "pretrained_model", tmp)
+            _atomic_dir_replace(tmp, self.out / "final")
+            self._write_curves()
+        self._barrier()
         return self.out / "final"
 
     def _write_curves(self) -> None:

@@ -148,3 +148,28 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tiny_dataset, tmp_path / "d", "visual_tactile", TINY_POLICY, FAST, "cpu").run(resume=True, progress=False)
     with pytest.raises(TrainingError, match="not a readable LeRobot dataset"):
         Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")
+
+
+@pytest.mark.slow
+def test_data_parallel_training_through_torchrun(tiny_dataset, tmp_path):
+    """Two gloo processes on the CPU: the same code path as several GPUs with NCCL."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import yaml
+
+    config = tmp_path / "tiny.yaml"
+    policy = {k: list(v) if isinstance(v, tuple) else v for k, v in TINY_POLICY.items()}
+    config.write_text(yaml.safe_dump({"policy": policy, "train": {"steps": 4, "batch_size": 8, "checkpoint_every": 2, "log_every": 1}}))
+    repo = Path(__file__).resolve().parents[2]
+    torchrun = Path(sys.executable).with_name("torchrun")
+    command = [str(torchrun), "--standalone", "--nproc_per_node=2", str(repo / "train.py"), "--dataset", str(tiny_dataset),
+               "--out", str(tmp_path / "ddp"), "--config", str(config), "--device", "cpu"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=repo)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert (tmp_path / "ddp" / "final" / "model.safetensors").is_file()
+    state = torch.load(tmp_path / "ddp" / "checkpoints" / "step_000004" / "training_state.pt", weights_only=False)
+    assert len(state["generators"]) == 2 and state["step"] == 4
+    loaded = ViTacDiffusionPolicy.from_pretrained(tmp_path / "ddp" / "final")
+    assert loaded.config.modality == "visual_tactile"
