@@ -1,0 +1,1 @@
+"""Haptic-feedback study tooling: protocols, counterbalanced schedules, the runner, the analysis."""
