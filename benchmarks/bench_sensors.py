@@ -12,22 +12,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from scene_helpers import cube_scene  # noqa: E402
-
-from vihateleop_envs.grasping import execute_pinch_grasp, plan_pinch_grasp  # noqa: E402
-from vihateleop_envs.sensors import PointCloudCamera, TactileSensor  # noqa: E402
+from vihateleop_envs.grasping import execute_pinch_grasp, plan_pinch_grasp
+from vihateleop_envs.robot import ArmHand
+from vihateleop_envs.sensors import PointCloudCamera, TactileSensor
+from vihateleop_envs.showcase import build_cube_scene
 
 
 def measure(steps: int) -> dict:
-    model, data, robot = cube_scene()
+    model, data = build_cube_scene()
+    robot = ArmHand.from_model(model, "right")
     plan = plan_pinch_grasp(model, robot, [0.5, 0.0, 0.03], 0.05)
     execute_pinch_grasp(model, data, robot, plan, hold_s=0.5)
     tactile = TactileSensor(model, [robot])
