@@ -91,6 +91,8 @@ POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - {
     "input_features", "output_features", "device", "modality", "push_to_hub", "repo_id", "pretrained_path",
 }  # fmt: skip
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
+EXECUTION_KEYS = {"num_threads", "log_every", "checkpoint_every"}
+"""Train settings that do not change what a run computes; a resumed run may use others."""
 
 
 def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -295,7 +297,13 @@ class Trainer:
         path = self.out / "checkpoints" / last.read_text().strip() / "training_state.pt"
         state = torch.load(path, map_location=self.device, weights_only=False)
         saved = state["run_config"]
-        changed = {k for k in ("modality", "policy", "train") if saved.get(k) != self.run_config.get(k)}
+
+        def results_affecting(config: dict) -> dict:  # how often to log or save, and threads, may change
+            train = {k: v for k, v in (config.get("train") or {}).items() if k not in EXECUTION_KEYS}
+            return {"modality": config.get("modality"), "policy": config.get("policy"), "train": train}
+
+        old, new = results_affecting(saved), results_affecting(self.run_config)
+        changed = {k for k in old if old[k] != new[k]}
         if saved.get("dataset") != self.run_config["dataset"]:
             changed.add("dataset")
         if changed:
@@ -308,7 +316,7 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.scheduler.load_state_dict(state["scheduler"])
         self.sampler.load_state(state["sampler"])
-        generators = state["generators"]
+        generators = state["generators"] if "generators" in state else [state["generator"]]  # single-process checkpoints of v0.1
         if len(generators) != self.world_size:
             raise TrainingError(f"checkpoint {path} was written by {len(generators)} processes, this run has {self.world_size}")
         self.generator.set_state(generators[self.rank])

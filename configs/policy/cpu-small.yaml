@@ -1,7 +1,8 @@
 description: >
   CPU default: a DP3-shaped point encoder (32-64-128, 64-d features) over the first 256 cloud
   points and the taxels pooled 4 x 4 per pad (48 tactile points), and a U-Net (32, 64, 128) with
-  one residual block per level; trains at a few hundred samples/s on 2 cores.
+  one residual block per level; trains at a few hundred samples/s on 2 cores. One torch thread:
+  on a 2-core machine shared with simulation, two threads slowed training up to tenfold.
 policy:
   n_obs_steps: 2
   horizon: 16
@@ -26,4 +27,4 @@ train:
   ema_decay: 0.995
   checkpoint_every: 500
   log_every: 20
-  num_threads: 2
+  num_threads: 1
