@@ -36,7 +36,8 @@ def measure(task: str, steps: int) -> dict:
     physics_s = (time.perf_counter() - t0) / steps
     env.close()
 
-    envs = gym.make_vec(vihateleop_envs.env_id(task), num_envs=2, vectorization_mode="async")
+    envs = gym.make_vec(vihateleop_envs.env_id(task), num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "spawn"})
     envs.reset(seed=[0, 1])
     actions = np.stack([home, home])
     envs.step(actions)

@@ -1,7 +1,7 @@
 """Roll a trained policy out in the task envs: batched inference over Gymnasium vector envs.
 
 Episodes run in lock-step batches of `workers` envs (`AsyncVectorEnv` for workers > 1, one
-process each, autoreset off): every env of a batch is reset with its own seed, the policy acts
+spawned process each, since a child forked after torch has run its thread pool can deadlock; autoreset off): every env of a batch is reset with its own seed, the policy acts
 for all of them at once (receding-horizon chunks through `select_action`), and an env that has
 finished keeps being stepped, its outcome already recorded, until the slowest one ends.
 Episode i uses seed `seed + i`, so two policies evaluated with the same seed see the same starts.
@@ -123,7 +123,8 @@ def run_episodes(
         env_kwargs["max_episode_steps"] = max_steps
     envs = gym.make_vec(
         vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
-        vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED}, **env_kwargs,
+        vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
+        **env_kwargs,
     )  # fmt: skip
     runner = PolicyRunner(checkpoint, workers)
     dt = float(envs.get_attr("control_dt_s")[0])
@@ -182,9 +183,12 @@ def run_episodes(
                 for k, clip in frames.items():
                     if clip:
                         imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seeds[k]}.mp4", clip, fps=10, macro_block_size=8)
-    finally:
+    except BaseException:
         bar.close()
-        envs.close()
+        envs.close(terminate=True)
+        raise
+    bar.close()
+    envs.close()
     return results
 
 

@@ -206,7 +206,8 @@ def test_gentle_grasp_keeps_the_fragile_object_whole_and_a_hard_squeeze_breaks_i
 
 
 def test_async_vector_env_runs_two_processes():
-    envs = gym.make_vec("vihateleop_envs:ViHaTeleop/CubeStack-v0", num_envs=2, vectorization_mode="async")
+    envs = gym.make_vec("vihateleop_envs:ViHaTeleop/CubeStack-v0", num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "spawn"})
     try:
         obs, infos = envs.reset(seed=[0, 1])
         assert obs["point_cloud"].shape == (2, 512, 3) and obs["tactile"].shape == (2, 3, 16, 16)
