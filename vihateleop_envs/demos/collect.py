@@ -1,13 +1,23 @@
 """`vihateleop-collect`: record demonstrations of a task into the raw demo format.
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
-        [--source expert] [--workers 2] [--videos 2]
+        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2]
+
+Sources: `expert`, the scripted joint-space experts (`demos/experts.py`); `operator`, the
+synthetic operators (`demos/operators/`) driving the real teleoperation stack
+(`teleop.session.TeleopSession` with `operators.OPERATOR_SESSION`), recorded through
+`demos/teleop_recording.py` with the operator inputs and the haptic duties. For operators,
+`--haptics off` withholds the vibration feedback from the operator (the session still computes
+and records the duties), and `--parallel` sets the retargeter's parallelism term (`task`: the
+paper's per-task rule, `PARALLELISM_BY_TASK`; default `on`, see `OPERATOR_SESSION`).
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
 by name, set aside as `*.corrupt` and recorded again. Failed episodes are kept, marked in their
 metadata. At the end `<out>/summary.json` holds the success rate, the mean completion time of the
 successes and the failure reasons; `--videos K` renders the first K episodes to `<out>/videos/`.
+An operator episode also ends when its operator has finished its script (a few seconds after
+its last movement) or given up, with `truncation_reason` "operator_finished" / "operator_gave_up".
 """
 
 from __future__ import annotations
@@ -31,9 +41,11 @@ from vihateleop_envs.errors import ConfigError
 
 logger = logging.getLogger("vihateleop.collect")
 
-SOURCES = ("expert",)
+SOURCES = ("expert", "operator")
+PARALLEL_CHOICES = ("on", "off", "task")
 VIDEO_SIZE = (240, 320)
 _worker_envs: dict[tuple, Any] = {}
+_worker_sessions: dict[tuple, Any] = {}
 
 
 def _env(task: str, render: bool):
@@ -48,8 +60,12 @@ def _env(task: str, render: bool):
     return _worker_envs[key]
 
 
-def run_episode(task: str, source: str, index: int, seed: int, out: str, video: bool) -> dict[str, Any]:
-    """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker."""
+def run_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
+                parallel: str = "on") -> dict[str, Any]:  # fmt: skip
+    """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
+    `haptics` and `parallel` apply to the operator source only."""
+    if source == "operator":
+        return run_operator_episode(task, index, seed, out, video, haptics, parallel)
     import vihateleop_envs
     from vihateleop_envs.demos.experts import make_expert
     from vihateleop_envs.demos.recorder import EpisodeRecorder
@@ -77,10 +93,91 @@ def run_episode(task: str, source: str, index: int, seed: int, out: str, video: 
     episode = recorder.finish(extra)
     write_episode(episode_path(out, index), episode)
     if video:
-        import imageio.v2 as imageio
+        _write_video(out, index, frames)
+    return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
 
-        (Path(out) / "videos").mkdir(exist_ok=True)
-        imageio.mimwrite(Path(out) / "videos" / f"episode_{index:06d}.mp4", frames, fps=10, macro_block_size=8)
+
+def _write_video(out: str, index: int, frames: list) -> None:
+    import imageio.v2 as imageio
+
+    (Path(out) / "videos").mkdir(exist_ok=True)
+    imageio.mimwrite(Path(out) / "videos" / f"episode_{index:06d}.mp4", frames, fps=10, macro_block_size=8)
+
+
+def _parallel_flag(parallel: str) -> bool | None:
+    if parallel not in PARALLEL_CHOICES:
+        raise ConfigError(f"parallel must be one of {PARALLEL_CHOICES}, got {parallel!r}")
+    return {"on": True, "off": False, "task": None}[parallel]
+
+
+def _session(task: str, render: bool, haptics: bool, parallel: str):
+    """This worker's teleop session (and feedback channel) for a task and condition."""
+    from vihateleop_envs.demos.operators import HapticFeedback, session_config
+    from vihateleop_envs.teleop.inputs import ReplayInput
+    from vihateleop_envs.teleop.frames import Pose
+    from vihateleop_envs.teleop.session import TeleopSession
+
+    key = (task, render, haptics, parallel)
+    if key not in _worker_sessions:
+        env = _env(task, render)
+        sides = [robot.side for robot in env.robots]
+        feedback = HapticFeedback(sides) if haptics else None
+        idle = ReplayInput.from_keypoints(np.zeros((1, 21, 3)), wrist=Pose.identity())  # replaced per episode
+        session = TeleopSession(env, idle, session_config(_parallel_flag(parallel)), task=task,
+                                sinks=feedback.sinks() if feedback is not None else None)  # fmt: skip
+        _worker_sessions[key] = (session, feedback)
+    return _worker_sessions[key]
+
+
+def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool, haptics: bool, parallel: str) -> dict[str, Any]:
+    """One synthetic-operator episode through the teleop stack (module docstring)."""
+    from dataclasses import asdict
+
+    import vihateleop_envs
+    from vihateleop_envs.demos.operators import make_operator
+    from vihateleop_envs.demos.recorder import EpisodeRecorder
+    from vihateleop_envs.demos.teleop_recording import TeleopRecorder
+
+    env = _env(task, video)
+    session, feedback = _session(task, video, haptics, parallel)
+    operator = make_operator(task, env, seed, session_config=session.config, feedback=feedback)
+    session.source = operator
+    session.recorder = None
+    session.reset(seed=seed)
+    arm = session.config.arm
+    source_config = operator.describe() | {
+        "haptics": bool(haptics),
+        "parallel": bool(session.parallel),
+        "parallel_rule": parallel,
+        "session": {"workspace_low_m": list(arm.workspace.low_m), "workspace_high_m": list(arm.workspace.high_m),
+                    "translation_scale": arm.translation_scale, "haptics": asdict(session.config.haptics)},
+    }  # fmt: skip
+    recorder = EpisodeRecorder(task=task, env_id=vihateleop_envs.env_id(task), seed=seed, source="operator",
+                               control_dt_s=env.control_dt_s, source_config=source_config)  # fmt: skip
+    hook = TeleopRecorder(recorder, session.sides)
+    session.recorder = hook
+    frames = [env.render()] if video else []
+    started = time.perf_counter()
+    ended_by = None
+    try:
+        for step in range(env.max_episode_steps):
+            _, _, terminated, truncated, _ = session.step()
+            if video and step % 2 == 1:
+                frames.append(env.render())
+            if terminated or truncated:
+                break
+            if operator.finished:
+                ended_by = "operator_gave_up" if operator.gave_up else "operator_finished"
+                break
+    finally:
+        session.recorder = None
+    extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up}
+    if ended_by is not None:
+        extra["truncation_reason"] = ended_by
+    episode = hook.finish(session.observation, extra)
+    write_episode(episode_path(out, index), episode)
+    if video:
+        _write_video(out, index, frames)
     return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
 
 
@@ -145,8 +242,10 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0, progress: bool = True) -> dict[str, Any]:
-    """Record `episodes` episodes (resuming), returning the summary that is also written to `out/summary.json`."""
+def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
+            progress: bool = True, haptics: bool | None = None, parallel: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Record `episodes` episodes (resuming), returning the summary that is also written to
+    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings."""
     import vihateleop_envs
 
     if task not in vihateleop_envs.TASKS:
@@ -155,8 +254,16 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         raise ConfigError(f"unknown source {source!r}; available: {list(SOURCES)}")
     if episodes < 1 or workers < 1 or videos < 0:
         raise ConfigError("--episodes and --workers must be >= 1 and --videos >= 0")
+    config = {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"}
+    if source == "operator":
+        haptics = True if haptics is None else bool(haptics)
+        parallel = "on" if parallel is None else parallel
+        _parallel_flag(parallel)
+        config |= {"haptics": haptics, "parallel": parallel}
+    elif haptics is not None or parallel is not None:
+        raise ConfigError("haptics and parallel are settings of the operator source (--source operator)")
     out = Path(out)
-    _check_config(out, {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"})
+    _check_config(out, config)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
     for index in range(episodes):
@@ -170,8 +277,10 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     started = time.perf_counter()
     from tqdm import tqdm
 
-    bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({source})", unit="ep", disable=not progress)
-    args = [(task, source, i, seed + i, str(out), i < videos) for i in todo]
+    label = source if source != "operator" else f"operator, haptics {'on' if haptics else 'off'}"
+    bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
+    extra = (haptics, parallel) if source == "operator" else ()
+    args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     if workers == 1:
         results = (run_episode(*a) for a in args)
         for row in results:
@@ -187,7 +296,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
                 bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
-    summary = {"task": task, "source": source, "seed": seed, **summarise(ordered),
+    summary = {"task": task, "source": source, "seed": seed, **{k: v for k, v in config.items() if k in ("haptics", "parallel")},
+               **summarise(ordered),
                "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "episodes_detail": ordered}  # fmt: skip
     _write_json(out / "summary.json", summary)
     return summary
@@ -202,12 +312,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="folder for the episode files")
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     parser.add_argument("--source", choices=SOURCES, default="expert", help="who drives the robot")
+    parser.add_argument("--haptics", choices=("on", "off"), default=None,
+                        help="operator source: vibration feedback to the operator (default on)")
+    parser.add_argument("--parallel", choices=PARALLEL_CHOICES, default=None,
+                        help="operator source: the retargeter's parallelism term (default on; task = the paper's per-task rule)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
-        summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos)
+        haptics = None if args.haptics is None else args.haptics == "on"
+        summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
+                          haptics=haptics, parallel=args.parallel)  # fmt: skip
     except (ConfigError, CorruptEpisodeError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

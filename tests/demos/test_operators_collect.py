@@ -1,0 +1,139 @@
+"""Operator collection through the full teleoperation stack (real physics, real files): valid
+episodes carrying the operator inputs and the haptic duties, replayable, with and without haptics."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vihateleop_envs
+from vihateleop_envs.demos import collect as collect_mod
+from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.format import episode_path, read_episode
+from vihateleop_envs.demos.operators import session_config
+from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.teleop.frames import Pose
+from vihateleop_envs.teleop.inputs import HandInput, OperatorFrame, ReplayInput
+from vihateleop_envs.teleop.keypoints import to_hand_frame
+from vihateleop_envs.teleop.session import TeleopSession
+
+CAP = {"steps": 40}
+
+
+@pytest.fixture(scope="module")
+def capped():
+    """Episodes capped at CAP["steps"] control steps; envs and sessions private to this module."""
+    patch = pytest.MonkeyPatch()
+    patch.setattr(collect_mod, "_worker_envs", {})
+    patch.setattr(collect_mod, "_worker_sessions", {})
+    original = collect_mod._env
+
+    def capped_env(task, render):
+        env = original(task, render)
+        env.max_episode_steps = CAP["steps"]
+        return env
+
+    patch.setattr(collect_mod, "_env", capped_env)
+    yield CAP
+    patch.undo()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", sorted(vihateleop_envs.TASKS))
+def test_a_short_operator_collection_records_valid_teleop_episodes(tmp_path, capped, task):
+    capped["steps"] = 40
+    summary = collect(task, 1, tmp_path, seed=0, source="operator", haptics=True, progress=False)
+    assert summary["haptics"] is True and summary["parallel"] == "on" and summary["failure_reasons"] == {"time_limit": 1}
+    episode = read_episode(episode_path(tmp_path, 0))
+    meta, arrays = episode.meta, episode.arrays
+    n_arms = 2 if task == "BimanualHandover" else 1
+    T = episode.n_steps
+    assert T == 40 and meta["source"] == "operator" and meta["truncation_reason"] == "time_limit"
+    config = meta["source_config"]
+    assert config["operator"].endswith("Operator") and config["haptics"] is True and config["parallel"] is True
+    assert config["config"]["visual_delay_s"] == pytest.approx(0.15) and "speed_factor" in config["draws"]
+    # the operator's inputs, as a tracker and a hand camera would have sent them
+    wrist = arrays["operator.wrist_pose"]
+    assert wrist.shape == (T, n_arms, 7)
+    np.testing.assert_allclose(np.linalg.norm(wrist[..., 3:], axis=-1), 1.0, atol=1e-5)
+    keypoints = arrays["operator.keypoints"]
+    assert keypoints.shape == (T, n_arms, 21, 3) and arrays["operator.engaged"].shape == (T, n_arms)
+    assert arrays["operator.engaged"].all()
+    np.testing.assert_allclose(keypoints[:, :, 0], wrist[..., :3], atol=6e-3)  # the wrist keypoint rides on the tracker (1 mm hand jitter)
+    for k in (0, T - 1):
+        for arm in range(n_arms):
+            H = to_hand_frame(keypoints[k, arm])
+            assert 0.09 < H[9, 2] < 0.11  # an adult palm: wrist to middle MCP about 97 mm
+    # the operator moved the robot within these 2 s: the right wrist and the right arm moved
+    assert np.linalg.norm(wrist[-1, 0, :3] - wrist[0, 0, :3]) > 0.01
+    assert np.abs(arrays["observation.agent_pos"][-1, :7] - arrays["observation.agent_pos"][0, :7]).max() > 0.01
+    duty = arrays["haptics.duty"]
+    assert duty.shape == (T, n_arms, 3) and duty.min() >= 0 and duty.max() <= 255
+    assert meta["teleop_stats"]["steps"] == T * n_arms and meta["teleop_stats"]["retarget_failed"] == 0
+    assert json.loads((tmp_path / "collection.json").read_text())["haptics"] is True
+
+
+@pytest.mark.slow
+def test_recorded_operator_inputs_replay_to_the_recorded_actions(tmp_path, capped):
+    """What is recorded is what drove the robot: the stored wrist poses and keypoints, played
+    back through a fresh session on the same seed, give the stored joint targets again."""
+    capped["steps"] = 40
+    collect("PegInHole", 1, tmp_path, seed=3, source="operator", haptics=True, progress=False)
+    episode = read_episode(episode_path(tmp_path, 0))
+    wrist, keypoints = episode.arrays["operator.wrist_pose"], episode.arrays["operator.keypoints"]
+    frames = [OperatorFrame(k * 0.05, {"right": HandInput(Pose.from_list(wrist[k, 0].astype(float)), keypoints[k, 0].astype(float), True)})
+              for k in range(episode.n_steps)]  # fmt: skip
+    env = gym.make(vihateleop_envs.env_id("PegInHole"))
+    actions = []
+    session = TeleopSession(env, ReplayInput(frames, fps=20.0), session_config(True), task="PegInHole",
+                            recorder=lambda observation, action, frame, duties, info: actions.append(np.array(action)))  # fmt: skip
+    session.reset(seed=3)
+    for _ in range(episode.n_steps):
+        session.step()
+    env.close()
+    np.testing.assert_allclose(np.array(actions), episode.arrays["action"], atol=2e-3)
+
+
+def _contact_events(meta) -> set[str]:
+    return {e["event"] for e in meta["operator_events"] if e["event"].startswith(("contact", "no_contact"))}
+
+
+@pytest.mark.slow
+def test_haptics_on_the_operator_feels_contact_off_it_sees_it(tmp_path, capped):
+    """One operator, two conditions: with haptics it stops closing on a felt contact, without
+    it on a seen one; the session computes and records the duties either way, and until the
+    hand closes the two operators act the same."""
+    capped["steps"] = 170  # past the closing on the egg
+    on = collect("EggTransfer", 1, tmp_path / "on", seed=0, source="operator", haptics=True, progress=False)
+    off = collect("EggTransfer", 1, tmp_path / "off", seed=0, source="operator", haptics=False, progress=False)
+    assert on["haptics"] is True and off["haptics"] is False
+    a, b = read_episode(episode_path(tmp_path / "on", 0)), read_episode(episode_path(tmp_path / "off", 0))
+    assert _contact_events(a.meta) == {"contact_felt"} and _contact_events(b.meta) == {"contact_seen"}
+    assert a.meta["source_config"]["haptics"] is True and b.meta["source_config"]["haptics"] is False
+    assert a.meta["source_config"]["config"] == b.meta["source_config"]["config"]
+    assert a.meta["source_config"]["draws"] == b.meta["source_config"]["draws"]
+    for episode in (a, b):
+        assert episode.arrays["haptics.duty"].max() > 25  # the egg was touched, and the duties recorded
+    np.testing.assert_array_equal(a.arrays["operator.wrist_pose"][:60], b.arrays["operator.wrist_pose"][:60])
+    np.testing.assert_array_equal(a.arrays["action"][:60], b.arrays["action"][:60])
+
+
+@pytest.mark.slow
+def test_cli_operator_source_and_its_settings(tmp_path, capped, capsys):
+    capped["steps"] = 20
+    code = collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "x"), "--source", "operator",
+                             "--haptics", "off", "--parallel", "task", "--workers", "1"])  # fmt: skip
+    assert code == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["source"] == "operator" and printed["haptics"] is False and printed["parallel"] == "task"
+    meta = read_episode(episode_path(tmp_path / "x", 0)).meta
+    assert meta["source_config"]["parallel_rule"] == "task" and meta["source_config"]["parallel"] is True  # ChipGrasp pinches
+    # resuming with another condition is refused; expert collections take no operator settings
+    with pytest.raises(ConfigError, match="haptics: False -> True"):
+        collect("ChipGrasp", 1, tmp_path / "x", seed=0, source="operator", haptics=True, parallel="task", progress=False)
+    assert collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "y"), "--haptics", "on"]) == 2
+    with pytest.raises(ConfigError, match="parallel must be one of"):
+        collect("ChipGrasp", 1, tmp_path / "z", source="operator", parallel="sometimes", progress=False)

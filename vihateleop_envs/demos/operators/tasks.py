@@ -1,0 +1,237 @@
+"""One synthetic operator per task, scripted in the operator's space.
+
+The grasp geometry is that of the scripted experts (`demos/experts.py`), which reach 50/50 on
+every task: pinch axes, grasp heights, squeeze per object, the thumb-index pinch for the tube,
+placing heights, the left hand's side grasp in the handover. What differs is who executes it:
+here a person-like operator moving its wrist and hand through the teleoperation stack, seeing
+late and slightly wrong, correcting by sight, and closing by touch when it can feel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vihateleop_envs.demos.operators.base import Steps, SyntheticOperator
+from vihateleop_envs.demos.operators.grasps import GraspSpec
+from vihateleop_envs.demos.operators.motion import rotvec_to_mat
+from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
+
+
+def _face_axis(R: np.ndarray) -> np.ndarray:
+    """The horizontal face normal of a (yawed) cube closest to world +y."""
+    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    candidates = [np.array([np.cos(yaw + k * np.pi / 2), np.sin(yaw + k * np.pi / 2), 0.0]) for k in range(4)]
+    return max(candidates, key=lambda v: v[1])
+
+
+class PegInHoleOperator(SyntheticOperator):
+    """Thumb-index pinch near the tube top, lift, carry over the target hole, line the tube's
+    bottom up with the hole by eye (small corrective moves), lower to the rim, check again,
+    push it in, let go, retreat, go home."""
+
+    task = "PegInHole"
+    watched = ("tube",)
+    GRASPS = {"tube": ("right", GraspSpec(2 * peg_in_hole.TUBE_RADIUS_M, 0.012, ("if",)))}
+    ALIGN_TOLERANCE_M = 0.0008
+    MAX_TILT_RAD = np.radians(1.5)
+    MAX_ALIGN_MOVES = 8
+    PUSH_ATTEMPTS = 2
+
+    def _bottom(self) -> np.ndarray:
+        pos, R = self.view.pose("tube")
+        return pos - R[:, 2] * peg_in_hole.TUBE_HALF_LENGTH_M
+
+    def _align(self, hole: np.ndarray) -> Steps:
+        """Look, then turn the hand to stand the tube upright and shift it over the hole; again
+        until it looks right (or `MAX_ALIGN_MOVES` moves)."""
+        c = self.config
+        hand = self.hands["right"]
+        for _ in range(self.MAX_ALIGN_MOVES):
+            yield from self.wait(c.visual_delay_s + 0.1)
+            _, R_tube = self.view.pose("tube")
+            axis = R_tube[:, 2] * np.sign(R_tube[2, 2])
+            tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
+            error = np.append(hole[:2] - self._bottom()[:2], 0.0)
+            if np.linalg.norm(error) < self.ALIGN_TOLERANCE_M and tilt < self.MAX_TILT_RAD:
+                return
+            R = hand.R_flange
+            if tilt >= self.MAX_TILT_RAD:
+                turn = np.cross(axis, [0.0, 0.0, 1.0])
+                R = rotvec_to_mat(c.correction_gain * tilt * turn / np.linalg.norm(turn)) @ R
+            yield from self.move("right", centre=hand.centre_m + c.correction_gain * error, R=R, precision_m=self.ALIGN_TOLERANCE_M,
+                                 max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
+        self.log("align_unfinished", error_mm=float(np.linalg.norm(hole[:2] - self._bottom()[:2]) * 1e3))
+
+    def script(self) -> Steps:
+        env = self.env
+        c = self.config
+        hand = self.hands["right"]
+        half = peg_in_hole.TUBE_HALF_LENGTH_M
+        grasp_dz = half - 0.018  # near the top, above the block
+        yield from self.pick("right", "tube", "tube", 2 * peg_in_hole.TUBE_RADIUS_M,
+                             lambda pos, R: pos + R[:, 2] * grasp_dz, (1.0, 0.0, 0.0), lift_m=0.075)  # fmt: skip
+        if not self.picked:
+            self.give_up("grasp_failed")
+            return
+        hole = self.view.point("target_hole", [*env.target_hole_xy, env.rim_z_m])
+        offset = self._bottom() - hand.centre_m
+        yield from self.move("right", centre=hole + [0.0, 0.0, 0.03] - offset, precision_m=0.003, max_speed_m_s=c.carry_speed_m_s)
+        yield from self.wait(0.3)
+        yield from self._align(hole)
+        for attempt in range(1, self.PUSH_ATTEMPTS + 1):
+            drop = self._bottom()[2] - (hole[2] + 0.002)
+            yield from self.move("right", centre=hand.centre_m - [0.0, 0.0, drop], precision_m=0.002, max_speed_m_s=c.fine_speed_m_s)
+            yield from self._align(hole)
+            depth_goal = hole[2] - peg_in_hole.SET_DEPTH_M - 0.004
+            push = self._bottom()[2] - depth_goal
+            yield from self.move("right", centre=hand.centre_m - [0.0, 0.0, push], precision_m=0.002, max_speed_m_s=0.5 * c.fine_speed_m_s)
+            yield from self.wait(c.visual_delay_s + 0.1)
+            if self._bottom()[2] < hole[2] - 0.5 * peg_in_hole.SET_DEPTH_M:
+                break
+            self.log("insertion_stuck", attempt=attempt, bottom_above_rim_mm=float((self._bottom()[2] - hole[2]) * 1e3))
+            yield from self.move("right", centre=hand.centre_m + [0.0, 0.0, 0.01 + max(0.0, self._bottom()[2] - hole[2])],
+                                 max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
+            yield from self._align(hole)
+        yield from self.open_to("right", hand.shape.spec.release_m)
+        yield from self.wait(0.3)
+        yield from self.move("right", centre=hand.centre_m + [0.0, 0.0, 0.1], max_speed_m_s=c.carry_speed_m_s)
+        yield from self.go_home("right")
+        yield from self.wait(2.0)
+
+
+class CubeStackOperator(SyntheticOperator):
+    """Blue onto red, then yellow onto blue: pinch each cube across the face pair nearest to the
+    operator's left-right axis, lift, carry over the cube below, lower, let go; then home."""
+
+    task = "CubeStack"
+    watched = tuple(f"{name}_cube" for name in cube_stack.CUBES)
+    GRASPS = {"cube": ("right", GraspSpec(2 * cube_stack.CUBE_HALF_M, 0.015))}
+
+    def script(self) -> Steps:
+        width = 2 * cube_stack.CUBE_HALF_M
+        for below, cube in (("red", "blue"), ("blue", "yellow")):
+            _, R = self.view.pose(f"{cube}_cube")
+            yield from self.pick("right", "cube", f"{cube}_cube", width, lambda pos, R: pos + [0.0, 0.0, 0.004],
+                                 _face_axis(R), lift_m=0.12)  # fmt: skip
+            if not self.picked:
+                self.give_up("grasp_failed")
+                return
+            base, _ = self.view.pose(f"{below}_cube")
+            yield from self.place("right", f"{cube}_cube", base + [0.0, 0.0, width - 0.003], above_m=0.06,
+                                  descend_speed_m_s=0.05, retreat_m=0.1)  # fmt: skip
+            yield from self.dwell()
+        yield from self.go_home("right")
+        yield from self.wait(3.0)
+
+
+class FruitPlaceOperator(SyntheticOperator):
+    """The orange, then the lime: pinch across y, lift, carry over the basket, let go 2 cm above
+    the rim, retreat; then home."""
+
+    task = "FruitPlace"
+    watched = tuple(fruit_place.FRUITS)
+    GRASPS = {name: ("right", GraspSpec(2 * f["radius_m"], 0.015)) for name, f in fruit_place.FRUITS.items()}
+
+    def script(self) -> Steps:
+        env = self.env
+        basket = self.view.point("basket", [*env.basket_xy, 0.0])
+        for fruit in ("orange", "lime"):
+            radius = fruit_place.FRUITS[fruit]["radius_m"]
+            yield from self.pick("right", fruit, fruit, 2 * radius, lambda pos, R: pos, (0.0, 1.0, 0.0), lift_m=0.14)
+            if not self.picked:
+                self.give_up("grasp_failed")
+                return
+            drop = np.array([basket[0], basket[1], fruit_place.BASKET_WALL_M + fruit_place.BASKET_HEIGHT_M + radius + 0.02])
+            yield from self.place("right", fruit, drop, above_m=0.04, retreat_m=0.08)
+            yield from self.wait(0.5)
+        yield from self.go_home("right")
+        yield from self.wait(3.0)
+
+
+class BimanualHandoverOperator(SyntheticOperator):
+    """Right hand takes the container from above and brings it to the middle; the left hand
+    comes in from the side and closes on it; the right lets go and withdraws; the left carries
+    it a little up and away."""
+
+    task = "BimanualHandover"
+    watched = ("container",)
+    GRASPS = {
+        "top": ("right", GraspSpec(2 * bimanual_handover.BOTTLE_RADIUS_M, 0.02)),
+        "side": ("left", GraspSpec(2 * bimanual_handover.BOTTLE_RADIUS_M, 0.02)),
+    }
+    HANDOVER_M = (0.5, -0.02)
+
+    def script(self) -> Steps:
+        c = self.config
+        h = bimanual_handover.BOTTLE_HALF_HEIGHT_M
+        width = 2 * bimanual_handover.BOTTLE_RADIUS_M
+        right, left = self.hands["right"], self.hands["left"]
+        yield from self.pick("right", "top", "container", width, lambda pos, R: pos + [0.0, 0.0, h - 0.03], (1.0, 0.0, 0.0),
+                             lift_m=0.12)  # fmt: skip
+        if not self.picked:
+            self.give_up("grasp_failed")
+            return
+        offset = self.carried_offset("right", "container")
+        handover = np.array([*self.HANDOVER_M, h + 0.12])
+        yield from self.move("right", centre=handover - offset, precision_m=0.01, max_speed_m_s=c.carry_speed_m_s)
+        yield from self.wait(0.5)
+        yield from self.pick("left", "side", "container", width, lambda pos, R: pos + [0.0, 0.0, -0.035], (1.0, 0.0, 0.0),
+                             approach_world=(0.0, -1.0, 0.0), lift_m=0.0, approach_m=0.1, settle_s=0.6, check_lift=False)  # fmt: skip
+        yield from self.open_to("right", right.shape.spec.open_m)
+        yield from self.move("right", centre=right.centre_m + [0.0, 0.0, 0.1], max_speed_m_s=c.carry_speed_m_s)
+        yield from self.move("left", centre=left.centre_m + [0.0, 0.05, 0.03], precision_m=0.01, max_speed_m_s=0.1)
+        yield from self.wait(3.0)
+
+
+class EggTransferOperator(SyntheticOperator):
+    """A light pinch across the egg (4 mm squeeze), lift, carry over the bowl, set it down on the
+    bowl floor, open slowly, retreat; then home."""
+
+    task = "EggTransfer"
+    watched = ("egg",)
+    GRASPS = {"egg": ("right", GraspSpec(2 * egg_transfer.EGG_RADII_M[0], 0.004, fragile=True))}
+
+    def script(self) -> Steps:
+        env = self.env
+        yield from self.pick("right", "egg", "egg", 2 * egg_transfer.EGG_RADII_M[0], lambda pos, R: pos + [0.0, 0.0, 0.002],
+                             (0.0, 1.0, 0.0), lift_m=0.12)  # fmt: skip
+        if not self.picked:
+            self.give_up("grasp_failed")
+            return
+        bowl = self.view.point("bowl", [*env.bowl_xy, 0.0])
+        target = np.array([bowl[0], bowl[1], egg_transfer.BOWL_WALL_M + egg_transfer.EGG_RADII_M[0] + 0.003])
+        yield from self.place("right", "egg", target, above_m=0.07, descend_speed_m_s=0.04, retreat_m=0.1)
+        yield from self.go_home("right")
+        yield from self.wait(3.0)
+
+
+class ChipGraspOperator(SyntheticOperator):
+    """Pinch the upright chip's faces (1.5 mm squeeze), lift it out of its stand, carry it over
+    the container, let go 1 cm above the rim, retreat; then home."""
+
+    task = "ChipGrasp"
+    watched = ("chip",)
+    GRASPS = {"chip": ("right", GraspSpec(2 * chip_grasp.CHIP_HALF_M[1], 0.0015, fragile=True))}
+
+    def script(self) -> Steps:
+        env = self.env
+        yield from self.pick("right", "chip", "chip", 2 * chip_grasp.CHIP_HALF_M[1], lambda pos, R: pos + [0.0, 0.0, 0.005],
+                             (0.0, 1.0, 0.0), lift_m=0.1)  # fmt: skip
+        if not self.picked:
+            self.give_up("grasp_failed")
+            return
+        box = self.view.point("container", [*env.container_xy, 0.0])
+        top = chip_grasp.CONTAINER_WALL_M + chip_grasp.CONTAINER_HEIGHT_M + chip_grasp.CHIP_HALF_M[2] + 0.01
+        yield from self.place("right", "chip", np.array([box[0], box[1], top]), above_m=0.04, retreat_m=0.08)
+        yield from self.go_home("right")
+        yield from self.wait(3.0)
+
+
+OPERATORS: dict[str, type[SyntheticOperator]] = {
+    "PegInHole": PegInHoleOperator,
+    "CubeStack": CubeStackOperator,
+    "FruitPlace": FruitPlaceOperator,
+    "BimanualHandover": BimanualHandoverOperator,
+    "EggTransfer": EggTransferOperator,
+    "ChipGrasp": ChipGraspOperator,
+}
