@@ -9,12 +9,15 @@ comes from the run's config unless given. Episode i uses seed `seed + i` for eve
 outcomes pair up; the seeds must not overlap the seeds the demonstrations were collected with.
 Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md` (like the
 paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
-the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`.
+the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. A comparison
+that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
+its weights), task and seeds, so an interrupted comparison resumes with the policy it was on.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -36,6 +39,24 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     return checkpoint, config
 
 
+def checkpoint_sha1(checkpoint: Path) -> str:
+    return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
+
+
+def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int) -> dict[str, Any] | None:
+    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds, else None."""
+    if not path.is_file():
+        return None
+    try:
+        report = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    checkpoint, config = resolve(run)
+    same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
+            and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes)  # fmt: skip
+    return report if same else None
+
+
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None) -> dict[str, Any]:
     checkpoint, config = resolve(run)
     task = task or config.get("task")
@@ -50,6 +71,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
+        "checkpoint_sha1": checkpoint_sha1(checkpoint),
         "task": task,
         "modality": config.get("modality"),
         "seeds": [seed, seed + episodes - 1],
@@ -88,6 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         reports = []
         for run in args.compare:
             name = Path(run).name
+            previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed)
+            if previous is not None:
+                print(f"{run}: reusing its finished report {out / f'{name}.json'}")
+                reports.append(previous)
+                continue
             reports.append(evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos,
                                     out / "videos" / name if args.videos else None))  # fmt: skip
             write_json(out / f"{name}.json", reports[-1])

@@ -52,11 +52,12 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     import vihateleop_policy.rollout as rollout
 
     original = rollout.run_episodes
-    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: original(*a, **kw, max_steps=20, progress=False))
+    calls = []
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: calls.append(a[0]) or original(*a, **kw, max_steps=20, progress=False))
     out = tmp_path / "cmp"
-    code = evaluate_cli.main(["--compare", str(runs["vision"]), str(runs["visual_tactile"]), "--episodes", "2",
-                              "--seed", "1000", "--workers", "2", "--videos", "1", "--out", str(out)])  # fmt: skip
-    assert code == 0
+    argv = ["--compare", str(runs["vision"]), str(runs["visual_tactile"]), "--episodes", "2",
+            "--seed", "1000", "--workers", "2", "--videos", "1", "--out", str(out)]  # fmt: skip
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 2
     comparison = json.loads((out / "comparison.json").read_text())
     assert comparison["task"] == "ChipGrasp" and comparison["labels"] == ["Vision", "Visual-Tactile"]
     table = (out / "table.md").read_text()
@@ -65,6 +66,12 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     assert list((out / "videos" / "vision").glob("*.mp4")) and list((out / "videos" / "visual_tactile").glob("*.mp4"))
     first = json.loads((out / "vision.json").read_text())
     assert first["seeds"] == [1000, 1001] and first["checkpoint"].endswith("final")
+
+    # run again: both finished reports are reused; another seed range evaluates anew
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 2
+    assert json.loads((out / "comparison.json").read_text())["first"] == comparison["first"]
+    argv[argv.index("--seed") + 1] = "2000"
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 4
 
 
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
