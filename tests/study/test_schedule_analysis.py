@@ -20,7 +20,7 @@ TASKS = ["PegInHole", "CubeStack", "FruitPlace", "BimanualHandover", "EggTransfe
 
 def protocol(n: int = 9, seed: int = 0, **extra) -> StudyProtocol:
     raw = {"name": "t", "seed": seed, "tasks": TASKS, "trials_per_condition": 5,
-           "participants": [{"id": f"P{i}", "kind": "synthetic", "operator": {"speed": 1.0}} for i in range(n)]} | extra  # fmt: skip
+           "participants": [{"id": f"P{i}", "kind": "synthetic", "operator": {"speed_factor": [1.0, 1.1]}} for i in range(n)]} | extra  # fmt: skip
     return StudyProtocol.from_dict(raw)
 
 

@@ -32,12 +32,15 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_meta, write_episode
 from vihateleop_envs.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vihateleop_envs.demos.operators import OperatorConfig
 
 logger = logging.getLogger("vihateleop.collect")
 
@@ -129,8 +132,10 @@ def _session(task: str, render: bool, haptics: bool, parallel: str):
     return _worker_sessions[key]
 
 
-def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool, haptics: bool, parallel: str) -> dict[str, Any]:
-    """One synthetic-operator episode through the teleop stack (module docstring)."""
+def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool, haptics: bool, parallel: str,
+                         config: OperatorConfig | None = None, episode_file: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """One synthetic-operator episode through the teleop stack (module docstring), by an operator
+    with `config` (default `OperatorConfig()`), written to `episode_file` (default `<out>/episode_<index>.npz`)."""
     from dataclasses import asdict
 
     import vihateleop_envs
@@ -140,7 +145,7 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
 
     env = _env(task, video)
     session, feedback = _session(task, video, haptics, parallel)
-    operator = make_operator(task, env, seed, session_config=session.config, feedback=feedback)
+    operator = make_operator(task, env, seed, session_config=session.config, config=config, feedback=feedback)
     session.source = operator
     session.recorder = None
     session.reset(seed=seed)
@@ -159,9 +164,12 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     frames = [env.render()] if video else []
     started = time.perf_counter()
     ended_by = None
+    max_stacked = None
     try:
         for step in range(env.max_episode_steps):
-            _, _, terminated, truncated, _ = session.step()
+            _, _, terminated, truncated, info = session.step()
+            if "stacked" in info:
+                max_stacked = max(max_stacked or 0, int(info["stacked"]))
             if video and step % 2 == 1:
                 frames.append(env.render())
             if terminated or truncated:
@@ -174,11 +182,14 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up}
     if ended_by is not None:
         extra["truncation_reason"] = ended_by
+    if max_stacked is not None:
+        extra["max_stacked"] = max_stacked
     episode = hook.finish(session.observation, extra)
-    write_episode(episode_path(out, index), episode)
+    write_episode(Path(episode_file) if episode_file else episode_path(out, index), episode)
     if video:
         _write_video(out, index, frames)
-    return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+    row = _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+    return row | ({"max_stacked": max_stacked} if max_stacked is not None else {})
 
 
 def _summary_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:

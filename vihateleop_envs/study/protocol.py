@@ -8,23 +8,28 @@ A protocol is a YAML file:
     conditions: [haptics_off, haptics_on]    # the two arms of the within-subject comparison
     tasks: [PegInHole, CubeStack, FruitPlace, BimanualHandover, EggTransfer, ChipGrasp]
     participants:
-      - {id: P1, kind: synthetic, operator: {speed: 1.0, noise_scale: 1.0, reaction_s: 0.25}}
+      - {id: P1, kind: synthetic, operator: {speed_factor: [1.0, 1.2], noise_scale: 1.5, reaction_time_s: [0.3, 0.5]}}
       - {id: H1, kind: human}
     factor: haptics                          # or "parallelism" (the retargeting ablation)
 
 `factor` names what the two conditions change: "haptics" (vibration feedback off / on) or
 "parallelism" (the fingertip parallelism term of the retargeting off / on, haptics as
-`haptics` says). Synthetic participants carry their operator parameters; humans answer the
-Likert questionnaire after each condition block.
+`haptics` says). Synthetic participants carry their operator parameters (`operator_config`):
+any `OperatorConfig` field (ranges as two-element lists) and `noise_scale`, a factor on every
+noise amplitude (tremor, drift, tracker noise, keypoint jitter). Humans answer the Likert
+questionnaire after each condition block.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from vihateleop_envs.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vihateleop_envs.demos.operators import OperatorConfig
 
 CONDITION_NAMES = {
     "haptics": ("haptics_off", "haptics_on"),
@@ -44,6 +49,35 @@ class Participant:
     kind: Literal["synthetic", "human"] = "synthetic"
     operator: dict[str, Any] = field(default_factory=dict)
     """Synthetic operator parameters (speed, noise, reaction time); ignored for humans."""
+
+
+NOISE_FIELDS = ("tremor_rms_m", "tremor_rms_rad", "drift_sigma_m", "tracking_noise_m", "tracking_noise_rad",
+                "hand_jitter_m", "hand_jitter_rad", "keypoint_noise_m")  # fmt: skip
+"""The `OperatorConfig` amplitudes that a participant's `noise_scale` multiplies."""
+
+
+def operator_config(participant: Participant) -> "OperatorConfig":
+    """The synthetic operator of a participant: `OperatorConfig` defaults with its overrides."""
+    from dataclasses import fields, replace
+
+    from vihateleop_envs.demos.operators import OperatorConfig
+
+    params = dict(participant.operator)
+    scale = params.pop("noise_scale", 1.0)
+    known = {f.name for f in fields(OperatorConfig)}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise ConfigError(f"participant {participant.id!r}: unknown operator parameters {unknown}; "
+                          f"known: noise_scale and the OperatorConfig fields {sorted(known)}")  # fmt: skip
+    if not isinstance(scale, (int, float)) or scale < 0:
+        raise ConfigError(f"participant {participant.id!r}: noise_scale must be a number >= 0, got {scale!r}")
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+    base = OperatorConfig()
+    overrides |= {k: getattr(base, k) * scale for k in NOISE_FIELDS if k not in overrides}
+    try:
+        return replace(base, **overrides)
+    except (TypeError, ConfigError) as exc:
+        raise ConfigError(f"participant {participant.id!r}: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -75,6 +109,9 @@ class StudyProtocol:
             raise ConfigError(f"protocol {self.name!r}: participant kind must be 'synthetic' or 'human' ({bad_kind})")
         if self.trials_per_condition < 1:
             raise ConfigError(f"protocol {self.name!r}: trials_per_condition must be >= 1, got {self.trials_per_condition}")
+        for participant in self.participants:
+            if participant.kind == "synthetic":
+                operator_config(participant)  # a bad parameter fails at load, not mid-study
         if self.factor not in CONDITION_NAMES:
             raise ConfigError(f"protocol {self.name!r}: factor must be one of {sorted(CONDITION_NAMES)}, got {self.factor!r}")
 
