@@ -68,14 +68,14 @@ for task in tasks:
     test = mcnemar_exact(on, off)
     result["paired"] = {"both": int(sum(a and b for a, b in zip(on, off))), "only_on": int(sum(a and not b for a, b in zip(on, off))),
                         "only_off": int(sum(b and not a for a, b in zip(on, off))), "neither": int(sum(not a and not b for a, b in zip(on, off))),
-                        "mcnemar_exact_p": round(float(test.p_value), 4)}
+                        "mcnemar_exact_p": float(f"{test.p_value:.4g}")}
     rows[task] = result
     a, b = result["haptics_on"], result["haptics_off"]
     fmt = lambda r: f"{r['successes']}/{r['episodes']} ({100 * r['success_rate']:.0f} %)"  # noqa: E731
     reasons = lambda r: ", ".join(f"{k} {v}" for k, v in r["failure_reasons"].items()) or "-"  # noqa: E731
     ref = expert.get(task, {})
     md.append(f"| {task} | {fmt(a)} | {fmt(b)} | {a['mean_completion_time_s']} | {b['mean_completion_time_s']} | {reasons(a)} | "
-              f"{reasons(b)} | {result['paired']['mcnemar_exact_p']} | {ref.get('successes', '-')}/{ref.get('episodes', '-')} |")
+              f"{reasons(b)} | {result['paired']['mcnemar_exact_p']:.2g} | {ref.get('successes', '-')}/{ref.get('episodes', '-')} |")
 out = {
     "command": "bash scripts/operator_rates.sh",
     "commands": commands,
