@@ -172,13 +172,14 @@ def plot(result: dict[str, Any], path: Path) -> Path:
     off, on = result["conditions"]
     tasks = list(result["tasks"])
     x = np.arange(len(tasks))
-    fig, ax = plt.subplots(figsize=(1.5 + 1.3 * len(tasks), 3.6))
+    fig, ax = plt.subplots(figsize=(2.0 + 1.3 * len(tasks), 4.2))
     for j, (c, colour) in enumerate(((off, "#8c9bb5"), (on, "#d9603b"))):
-        means = [100 * result["tasks"][t]["success"][c] for t in tasks]
-        stds = [100 * result["tasks"][t]["success"][f"{c}_std"] for t in tasks]
-        ax.bar(x + (j - 0.5) * 0.38, means, 0.38, yerr=stds, capsize=3, label=c.replace("_", " "), color=colour)
+        means = np.array([100 * result["tasks"][t]["success"][c] for t in tasks])
+        stds = np.array([100 * result["tasks"][t]["success"][f"{c}_std"] for t in tasks])
+        bars = np.stack([np.minimum(stds, means), np.minimum(stds, 100 - means)])  # a rate stays within 0-100
+        ax.bar(x + (j - 0.5) * 0.38, means, 0.38, yerr=bars, capsize=3, label=c.replace("_", " "), color=colour)
     ax.set_xticks(x, tasks, rotation=20)
-    ax.set_ylabel("success rate [%] (mean ± std over participants)")
+    ax.set_ylabel("success [%], mean ± sd over participants")
     ax.set_ylim(0, 105)
     ax.legend(frameon=False)
     fig.tight_layout()
