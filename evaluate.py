@@ -11,7 +11,7 @@ Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md
 paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
 the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. A comparison
 that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
-its weights), task and seeds, so an interrupted comparison resumes with the policy it was on.
+its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
 """
 
 from __future__ import annotations
@@ -43,8 +43,9 @@ def checkpoint_sha1(checkpoint: Path) -> str:
     return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
 
 
-def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int) -> dict[str, Any] | None:
-    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds, else None."""
+def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int) -> dict[str, Any] | None:
+    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with as
+    many workers (the batch size changes float rounding, `rollout.py`), else None."""
     if not path.is_file():
         return None
     try:
@@ -53,7 +54,8 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
         return None
     checkpoint, config = resolve(run)
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
-            and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes)  # fmt: skip
+            and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
+            and report.get("workers") == workers)  # fmt: skip
     return report if same else None
 
 
@@ -110,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         reports = []
         for run in args.compare:
             name = Path(run).name
-            previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed)
+            previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers)
             if previous is not None:
                 print(f"{run}: reusing its finished report {out / f'{name}.json'}")
                 reports.append(previous)

@@ -3,17 +3,22 @@
     python benchmarks/bench_eval.py --policy runs/PegInHole_visual_tactile [--task PegInHole] [--episodes 4]
 
 Episodes run to their end as they would in a report (a failing policy runs to the time limit,
-the slow case). Prints episodes/min for each worker count and the speed-up of 2 over 1.
+the slow case). Prints episodes/min and episode steps/s for each worker count and the speed-ups
+of 2 over 1; the steps ratio is the fair one, since the two batch sizes round differently and the
+same seeds can then give episodes of other lengths (`vihateleop_policy/rollout.py`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
-from evaluate import resolve
-from vihateleop_policy.rollout import run_episodes
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # evaluate.py is a script at the repository root
+from evaluate import resolve  # noqa: E402
+from vihateleop_policy.rollout import run_episodes  # noqa: E402
 
 
 def measure(policy: str, task: str | None, episodes: int) -> dict:
@@ -24,9 +29,12 @@ def measure(policy: str, task: str | None, episodes: int) -> dict:
         t0 = time.perf_counter()
         results = run_episodes(checkpoint, task, episodes, seed=5000, workers=workers, progress=False)
         minutes = (time.perf_counter() - t0) / 60
-        rates[workers] = {"episodes_per_min": round(episodes / minutes, 2), "mean_steps": sum(r.length for r in results) / episodes}
+        steps = sum(r.length for r in results)
+        rates[workers] = {"episodes_per_min": round(episodes / minutes, 2), "mean_steps": steps / episodes,
+                          "episode_steps_per_s": round(steps / (60 * minutes), 1)}  # fmt: skip
     return {"policy": policy, "task": task, "episodes": episodes, "workers": rates,
-            "speedup_2_over_1": round(rates[2]["episodes_per_min"] / rates[1]["episodes_per_min"], 2)}  # fmt: skip
+            "speedup_2_over_1": round(rates[2]["episodes_per_min"] / rates[1]["episodes_per_min"], 2),
+            "step_speedup_2_over_1": round(rates[2]["episode_steps_per_s"] / rates[1]["episode_steps_per_s"], 2)}  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -5,6 +5,10 @@ spawned process each, since a child forked after torch has run its thread pool c
 for all of them at once (receding-horizon chunks through `select_action`), and an env that has
 finished keeps being stepped, its outcome already recorded, until the slowest one ends.
 Episode i uses seed `seed + i`, so two policies evaluated with the same seed see the same starts.
+For a given number of workers the outcomes are exactly reproducible. Across worker counts they are
+not bit-identical over long episodes: a batch of 2 rounds the network's float32 arithmetic
+differently from a batch of 1 (about 3e-7 rad in the joint targets), and contact-rich episodes
+amplify that over hundreds of steps; compare policies with the same `workers`.
 """
 
 from __future__ import annotations
@@ -70,7 +74,7 @@ class PolicyRunner:
 
     def reset(self, seeds: list[int]) -> None:
         """New episodes: clear the queues; one noise stream per env, seeded by its episode's seed,
-        so an episode's outcome does not depend on which other episodes share its batch."""
+        so an episode's sampling noise does not depend on which other episodes share its batch."""
         self.policy.reset()
         self._generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
 
