@@ -122,6 +122,26 @@ def test_haptics_on_the_operator_feels_contact_off_it_sees_it(tmp_path, capped):
 
 
 @pytest.mark.slow
+def test_operator_demos_convert_to_a_lerobot_dataset_with_their_inputs(tmp_path, capped):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vihateleop_envs.demos.convert import check, convert
+
+    collect("EggTransfer", 2, tmp_path / "raw", source="operator", progress=False)
+    convert(tmp_path / "raw", tmp_path / "data", progress=False)
+    assert check(tmp_path / "data")["ok"]
+    dataset = LeRobotDataset("local/egg", root=tmp_path / "data", video_backend="pyav")
+    assert dataset.meta.features["operator.engaged"]["shape"] == (1,)
+    columns = dataset.hf_dataset.with_format("numpy")[:]
+    for e in range(2):
+        raw = read_episode(episode_path(tmp_path / "raw", e)).arrays
+        rows = columns["episode_index"] == e
+        np.testing.assert_array_equal(np.ravel(columns["operator.engaged"][rows]), raw["operator.engaged"].ravel())
+        np.testing.assert_array_equal(columns["operator.keypoints"][rows], raw["operator.keypoints"])
+        np.testing.assert_array_equal(columns["operator.wrist_pose"][rows], raw["operator.wrist_pose"])
+        np.testing.assert_array_equal(columns["haptics.duty"][rows], raw["haptics.duty"])
+
+
 def test_cli_operator_source_and_its_settings(tmp_path, capped, capsys):
     capped["steps"] = 20
     code = collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "x"), "--source", "operator",

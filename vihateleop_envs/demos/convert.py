@@ -123,7 +123,7 @@ def _frames(episode: Episode, features: dict[str, dict[str, Any]], task: str):
             value = episode.arrays[raw_key][t]
             if features[key]["dtype"] == "image":
                 frame[key] = value
-            elif features[key]["shape"] == (1,):
+            elif np.ndim(value) == 0:  # a scalar per step (reward, done flags) is a (1,) feature
                 frame[key] = np.asarray([value], dtype=features[key]["dtype"])
             else:
                 frame[key] = np.asarray(value, dtype=features[key]["dtype"])
