@@ -33,7 +33,7 @@ import logging
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -277,7 +277,7 @@ class StudyRunner:
                 bar.update()
                 self._questionnaires(done)
             synthetic = [t for t in todo if self.participants[t.participant].kind == "synthetic"]
-            args = [(self.protocol.to_dict(), self._participant_dict(t.participant), t.to_dict(), str(self.demo_path(t)))
+            args = [(self.protocol.to_dict(), asdict(self.participants[t.participant]), t.to_dict(), str(self.demo_path(t)))
                     for t in synthetic]  # fmt: skip
             if self.workers == 1:
                 for trial, a in zip(synthetic, args):
@@ -298,7 +298,3 @@ class StudyRunner:
             bar.close()
         self._questionnaires(done)
         return {"trials": len(done), "ran": ran, "successes": sum(bool(r["success"]) for r in done.values())}
-
-    def _participant_dict(self, pid: str) -> dict[str, Any]:
-        p = self.participants[pid]
-        return {"id": p.id, "kind": p.kind, "operator": p.operator}
