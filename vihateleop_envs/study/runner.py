@@ -185,6 +185,10 @@ class StudyRunner:
         self.protocol, self.folder, self.workers, self.human, self.progress = protocol, Path(folder), workers, human, progress
         self.schedule = make_schedule(protocol)
         self.participants = {p.id: p for p in protocol.participants}
+        self.blocks: dict[tuple[str, str], list[int]] = {}
+        """(participant, condition) -> the schedule orders of that condition block."""
+        for t in self.schedule:
+            self.blocks.setdefault((t.participant, t.condition), []).append(t.order)
 
     # ------------------------------------------------------------------ files
     def prepare(self) -> None:
@@ -243,10 +247,7 @@ class StudyRunner:
         """Likert rows for every block that is complete and not yet rated."""
         path = self.folder / LIKERT_FILE
         rated = {(r["participant"], r["condition"]) for r in _read_rows(path)}
-        blocks: dict[tuple[str, str], list[int]] = {}
-        for t in self.schedule:
-            blocks.setdefault((t.participant, t.condition), []).append(t.order)
-        for (pid, condition), orders in blocks.items():
+        for (pid, condition), orders in self.blocks.items():
             if (pid, condition) in rated or not all(o in done for o in orders):
                 continue
             if self.participants[pid].kind == "human":
