@@ -65,6 +65,15 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     lines.append("")
     lines.append("Success rate over the evaluation episodes with its 95% Wilson interval; Δ = second - first;")
     lines.append("McNemar's exact test pairs the episodes by seed, Fisher's exact test treats them as unpaired.")
+    progress = [r for r in rows if r["first"].get("mean_progress") and r["second"].get("mean_progress")]
+    if progress:
+        lines += ["", f"| Task | Progress term (mean of episode maxima) | {labels[0]} | {labels[1]} |", "| --- | --- | --- | --- |"]
+        for r in progress:
+            for key, value in r["first"]["mean_progress"].items():
+                lines.append(f"| {r['task']} | {key} | {value:.2f} | {r['second']['mean_progress'].get(key, float('nan')):.2f} |")
+        lines.append("")
+        lines.append("How far episodes got: each dense reward term's largest value in an episode, averaged over the")
+        lines.append("episodes (a 0/1 term gives the fraction that reached it; the task docstrings define the terms).")
     return "\n".join(lines) + "\n"
 
 

@@ -40,6 +40,10 @@ class EpisodeResult:
     """Largest normal force on any pad face during the episode (N)."""
     peak_finger_force_n: float | None
     """Fragile tasks: the largest single-finger force on the object (N, checked at 500 Hz)."""
+    progress: dict[str, float] | None = None
+    """How far the episode got: the largest value of each dense reward term over the episode (the
+    task docstrings define them; e.g. PegInHole `lift` 1 once the tube cleared the rim, CubeStack
+    `stacked` cubes on the tower, FruitPlace `in_basket` fruits). Shows where failed episodes stop."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -100,6 +104,19 @@ def _scalar(info: dict[str, Any], key: str, i: int, default=None):
     return value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
 
 
+NOT_PROGRESS = {"success", "gentle"}
+"""Reward terms left out of `EpisodeResult.progress`: success is recorded already, and the fragile
+tasks' `gentle` penalty is covered by `peak_finger_force_n` (its episode maximum says nothing)."""
+
+
+def _terms(info: dict[str, Any], i: int) -> dict[str, float]:
+    """Env i's dense reward terms of this step, less `NOT_PROGRESS`."""
+    terms = info.get("reward_terms")
+    if not terms or not info["_reward_terms"][i]:
+        return {}
+    return {key: float(value[i]) for key, value in terms.items() if not key.startswith("_") and key not in NOT_PROGRESS}
+
+
 def run_episodes(
     checkpoint: str | Path,
     task: str,
@@ -146,6 +163,7 @@ def run_episodes(
             first_success = [None] * workers
             peak_pad = np.zeros(workers)
             peak_finger = [None] * workers
+            progress: list[dict[str, float]] = [{} for _ in range(workers)]
             frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
             outcome: dict[int, EpisodeResult] = {}
             while not done.all():
@@ -164,6 +182,8 @@ def run_episodes(
                     finger = _scalar(info, "peak_finger_force_n", k)
                     if finger is not None:
                         peak_finger[k] = float(finger)
+                    for key, value in _terms(info, k).items():
+                        progress[k][key] = max(progress[k].get(key, -np.inf), value)
                     if first_success[k] is None and bool(_scalar(info, "is_success", k, False)):
                         first_success[k] = steps[k]
                     if terminated[k] or truncated[k]:
@@ -176,6 +196,7 @@ def run_episodes(
                             index=indices[k], seed=seeds[k], success=success, failure=failure, length=int(steps[k]),
                             completion_time_s=round(first_success[k] * dt, 3) if success else None,
                             peak_contact_force_n=round(float(peak_pad[k]), 4), peak_finger_force_n=peak_finger[k],
+                            progress={key: round(v, 4) for key, v in progress[k].items()},
                         )  # fmt: skip
                         bar.update()
             results.extend(outcome[k] for k in range(len(indices)))
@@ -215,7 +236,15 @@ def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
         "mean_completion_time_s": float(np.mean(times)) if times else None,
         "failure_reasons": failures,
         "mean_length_steps": float(np.mean([r.length for r in results])) if results else None,
+        "mean_progress": mean_progress(results),
     }
+
+
+def mean_progress(results: list[EpisodeResult]) -> dict[str, float]:
+    """Mean over episodes of each term's per-episode maximum (for a 0/1 term: the fraction of
+    episodes that reached it; for a count such as `stacked`: the mean count reached)."""
+    keys = [key for key in (results[0].progress or {})] if results else []
+    return {key: float(np.mean([(r.progress or {}).get(key, 0.0) for r in results])) for key in keys}
 
 
 def timestamp() -> str:

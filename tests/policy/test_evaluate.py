@@ -6,11 +6,13 @@ import dataclasses
 import json
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy import stats as sps
 
 import evaluate as evaluate_cli
+import vihateleop_envs
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
 from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilcoxon_signed_rank, wilson_interval
@@ -50,6 +52,11 @@ def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
     assert summary["episodes"] == 3 and summary["successes"] == k and summary["success_rate"] == k / 3
     assert summary["wilson_95"] == list(wilson_interval(k, 3))
     assert sum(summary["failure_reasons"].values()) == 3 - k
+    with gym.make(vihateleop_envs.env_id("ChipGrasp")) as env:
+        env.reset(seed=1000)
+        terms = set(env.step(env.unwrapped.home_targets())[4]["reward_terms"]) - {"success", "gentle"}
+    assert all(set(r.progress) == terms for r in first)
+    assert summary["mean_progress"] == {key: pytest.approx(np.mean([r.progress[key] for r in first])) for key in terms}
 
 
 def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
@@ -65,7 +72,7 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     comparison = json.loads((out / "comparison.json").read_text())
     assert comparison["task"] == "ChipGrasp" and comparison["labels"] == ["Vision", "Visual-Tactile"]
     table = (out / "table.md").read_text()
-    assert "| ChipGrasp |" in table and "McNemar" in table
+    assert "| ChipGrasp |" in table and "McNemar" in table and "| ChipGrasp | reach |" in table
     assert (out / "success.png").stat().st_size > 1000
     assert list((out / "videos" / "vision").glob("*.mp4")) and list((out / "videos" / "visual_tactile").glob("*.mp4"))
     first = json.loads((out / "vision.json").read_text())
