@@ -2,7 +2,7 @@
 
     python train.py --dataset datasets/lerobot/peg_in_hole --modality visual_tactile \\
         --config configs/policy/cpu-small.yaml --out runs/peg_vt [--steps N] [--seed S] \\
-        [--device auto|cpu|cuda] [--resume]
+        [--action-lowpass-hz HZ] [--device auto|cpu|cuda] [--resume]
 
 Writes checkpoints, loss.csv/loss.png and `final/` (the EMA policy, loadable with
 `ViTacDiffusionPolicy.from_pretrained` or LeRobot's factory once `vihateleop_policy` is
@@ -32,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="run folder")
     parser.add_argument("--steps", type=int, help="override train.steps")
     parser.add_argument("--seed", type=int, help="override train.seed")
+    parser.add_argument("--action-lowpass-hz", type=float, help="override train.action_lowpass_hz: train on zero-phase low-passed action targets")
     parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     args = parser.parse_args(argv)
@@ -42,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
             train_overrides["steps"] = args.steps
         if args.seed is not None:
             train_overrides["seed"] = args.seed
+        if args.action_lowpass_hz is not None:
+            train_overrides["action_lowpass_hz"] = args.action_lowpass_hz
         train = dataclasses.replace(TrainConfig(), **train_overrides)
         trainer = Trainer(args.dataset, args.out, args.modality, policy_overrides, train, args.device)
         final = trainer.run(resume=args.resume)

@@ -10,6 +10,9 @@ frames clip(i + d, s, e - 1) for d in D, and `<key>_is_pad` marks the d with i +
 [s, e). For a diffusion policy with n_obs_steps observations and a horizon of actions, the
 observation deltas are 1 - n_obs_steps .. 0 and the action deltas 1 - n_obs_steps ..
 horizon - n_obs_steps (`WindowSpec`).
+
+Optionally the action targets are low-passed per episode (`lowpass_actions`), for teleoperated
+demonstrations whose commands carry the operator's tremor and the tracker's noise.
 """
 
 from __future__ import annotations
@@ -53,15 +56,38 @@ class WindowSpec:
         return {key: [d / fps for d in deltas] for key, deltas in self.delta_indices().items()}
 
 
+def lowpass_actions(actions: np.ndarray, episode_index: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase low-pass of each episode's action sequence (T, A), episodes never mixed.
+
+    A second-order Butterworth filter run forwards and backwards (`scipy.signal.filtfilt`): no
+    phase lag, so a filtered target does not trail the motion; the pair's gain is the filter's
+    squared magnitude, |H(f)|^2 = 1 / (1 + (f / f_c)^4) (bilinear-warped), -6 dB at the cutoff
+    f_c. Episodes too short for the filter's edge padding keep their actions.
+    """
+    from scipy.signal import butter, filtfilt
+
+    nyquist_hz = fps / 2
+    if not 0 < cutoff_hz < nyquist_hz:
+        raise ValueError(f"action_lowpass_hz must lie in (0, {nyquist_hz}) Hz for a {fps} fps dataset, got {cutoff_hz}")
+    b, a = butter(2, cutoff_hz / nyquist_hz)
+    out = np.array(actions, dtype=np.float64, copy=True)
+    starts = np.flatnonzero(np.r_[True, episode_index[1:] != episode_index[:-1]])
+    for s, e in zip(starts, np.r_[starts[1:], len(out)]):
+        if e - s > 3 * max(len(a), len(b)):
+            out[s:e] = filtfilt(b, a, out[s:e], axis=0)
+    return out.astype(actions.dtype)
+
+
 class WindowDataset(torch.utils.data.Dataset):
     """All frames of a LeRobot dataset, windowed per `WindowSpec`, from arrays in memory.
 
     `dataset[i]` returns what `LeRobotDataset(root, delta_timestamps=spec.delta_timestamps(fps))[i]`
     returns for the windowed keys (tensors with a leading time axis, plus `<key>_is_pad`), and
-    `episode_index`, `frame_index`, `index`. `batch(indices)` gathers many at once.
+    `episode_index`, `frame_index`, `index`. `batch(indices)` gathers many at once. With
+    `action_lowpass_hz` the action column is replaced by `lowpass_actions` of it, episode by episode.
     """
 
-    def __init__(self, root: str | Path, spec: WindowSpec, episodes: Sequence[int] | None = None):
+    def __init__(self, root: str | Path, spec: WindowSpec, episodes: Sequence[int] | None = None, action_lowpass_hz: float | None = None):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         self.root = Path(root)
@@ -77,6 +103,8 @@ class WindowDataset(torch.utils.data.Dataset):
         self.arrays: dict[str, np.ndarray] = {k: np.ascontiguousarray(columns[k]) for k in keys}
         n = len(self.arrays["index"])
         episode = self.arrays["episode_index"]
+        if action_lowpass_hz is not None:
+            self.arrays[spec.action_key] = lowpass_actions(self.arrays[spec.action_key], episode, self.fps, action_lowpass_hz)
         # Episode bounds per frame, in positions of this (possibly episode-filtered) table.
         starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
         ends = np.r_[starts[1:], n]

@@ -64,6 +64,9 @@ class TrainConfig:
         log_every: steps between loss rows.
         seed: seeds the model initialisation, the window order and the diffusion noise.
         num_threads: torch CPU threads (1 on 2-core machines shared with simulation).
+        action_lowpass_hz: train on action targets low-passed at this cutoff (zero-phase,
+            `data.lowpass_actions`); None keeps the recorded targets. For teleoperated demos, whose
+            targets carry tremor and tracking noise above the few hertz of deliberate motion.
     """
 
     steps: int = 2000
@@ -78,6 +81,7 @@ class TrainConfig:
     log_every: int = 20
     seed: int = 0
     num_threads: int = 1
+    action_lowpass_hz: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "checkpoint_every", "log_every", "num_threads"):
@@ -209,7 +213,10 @@ class Trainer:
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
             observation_keys=tuple(k for k in (STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
         )  # fmt: skip
-        self.dataset = WindowDataset(dataset_root, spec)
+        try:
+            self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
+        except ValueError as exc:
+            raise TrainingError(f"train.{exc}") from exc
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in (STATE, "action")}
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
         torch.manual_seed(self.train_cfg.seed)

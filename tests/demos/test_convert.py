@@ -12,7 +12,7 @@ from vihateleop_envs.demos import convert as convert_mod
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import ConversionError, check, convert
 from vihateleop_envs.demos.format import episode_path, list_episodes, read_episode, write_episode
-from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec
+from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, lowpass_actions
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +94,29 @@ def test_fast_windows_equal_lerobot_delta_timestamp_windows_with_padding(dataset
             assert torch.equal(ours[key], theirs[key]), (i, key)
         padded |= bool(ours["action_is_pad"].any())
     assert padded, "the probe should include padded windows"
+
+
+def test_action_lowpass_keeps_slow_motion_removes_tremor_and_never_mixes_episodes(dataset):
+    t = np.arange(400) / 20.0
+    slow, tremor = np.sin(2 * np.pi * 0.5 * t), 0.2 * np.sin(2 * np.pi * 8.0 * t)
+    episode = np.zeros(400, int)
+    filtered = lowpass_actions(np.stack([slow + tremor, slow], 1).astype(np.float32), episode, 20, 3.0)
+    inner = slice(40, 360)  # away from the edge transients
+    assert np.abs(filtered[inner, 1] - slow[inner]).max() < 0.01  # 0.5 Hz passes (no lag: filtfilt)
+    assert np.abs(filtered[inner, 0] - slow[inner]).max() < 0.2 * 0.05  # 8 Hz loses > 95% of its amplitude
+    assert filtered.dtype == np.float32
+
+    raw = WindowDataset(dataset, WindowSpec())
+    smooth = WindowDataset(dataset, WindowSpec(), action_lowpass_hz=3.0)
+    episodes = raw.arrays["episode_index"]
+    for e in np.unique(episodes):  # each episode filtered on its own: the same as filtering it alone
+        rows = episodes == e
+        alone = lowpass_actions(raw.arrays["action"][rows], episodes[rows], 20, 3.0)
+        np.testing.assert_array_equal(smooth.arrays["action"][rows], alone)
+    assert not np.array_equal(smooth.arrays["action"], raw.arrays["action"])
+    np.testing.assert_array_equal(smooth.arrays["observation.state"], raw.arrays["observation.state"])
+    with pytest.raises(ValueError, match=r"action_lowpass_hz must lie in \(0, 10.0\) Hz"):
+        WindowDataset(dataset, WindowSpec(), action_lowpass_hz=12.0)
 
 
 def test_sampler_is_reproducible_and_resumes_exactly(dataset):
