@@ -91,7 +91,8 @@ def bar_chart(path: Path, rows: list[dict[str, Any]]) -> Path:
         rates = np.array([r[key]["success_rate"] for r in rows]) * 100
         lo = np.array([r[key]["wilson_95"][0] for r in rows]) * 100
         hi = np.array([r[key]["wilson_95"][1] for r in rows]) * 100
-        ax.bar(x + (j - 0.5) * 0.36, rates, 0.36, yerr=[rates - lo, hi - rates], capsize=3, label=labels[j], color=colour)
+        # yerr as nested lists: matplotlib 3.11 feeds an ndarray yerr to math.isfinite (NumPy warns)
+        ax.bar(x + (j - 0.5) * 0.36, rates, 0.36, yerr=np.vstack([rates - lo, hi - rates]).tolist(), capsize=3, label=labels[j], color=colour)
     ax.set_xticks(x, [r["task"] for r in rows])
     ax.set_ylabel("success rate [%] (95% Wilson)")
     ax.set_ylim(0, 100)
