@@ -17,9 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from vihateleop_policy.data import WindowDataset, WindowSpec, lowpass_actions  # noqa: E402
+from vihateleop_policy.data import WindowDataset, WindowSpec, lowpass_actions
 
 ARM_JOINTS = 7
 

@@ -56,6 +56,12 @@ class WindowSpec:
         return {key: [d / fps for d in deltas] for key, deltas in self.delta_indices().items()}
 
 
+def check_lowpass_cutoff(cutoff_hz: float, fps: float) -> None:
+    """A cutoff must lie strictly between 0 and the Nyquist frequency fps / 2."""
+    if not 0 < cutoff_hz < fps / 2:
+        raise ValueError(f"action_lowpass_hz must lie in (0, {fps / 2}) Hz for a {fps} fps dataset, got {cutoff_hz}")
+
+
 def lowpass_actions(actions: np.ndarray, episode_index: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
     """Zero-phase low-pass of each episode's action sequence (T, A), episodes never mixed.
 
@@ -66,10 +72,8 @@ def lowpass_actions(actions: np.ndarray, episode_index: np.ndarray, fps: float, 
     """
     from scipy.signal import butter, filtfilt
 
-    nyquist_hz = fps / 2
-    if not 0 < cutoff_hz < nyquist_hz:
-        raise ValueError(f"action_lowpass_hz must lie in (0, {nyquist_hz}) Hz for a {fps} fps dataset, got {cutoff_hz}")
-    b, a = butter(2, cutoff_hz / nyquist_hz)
+    check_lowpass_cutoff(cutoff_hz, fps)
+    b, a = butter(2, cutoff_hz / (fps / 2))
     out = np.array(actions, dtype=np.float64, copy=True)
     starts = np.flatnonzero(np.r_[True, episode_index[1:] != episode_index[:-1]])
     for s, e in zip(starts, np.r_[starts[1:], len(out)]):

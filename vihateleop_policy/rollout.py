@@ -243,7 +243,7 @@ def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
 def mean_progress(results: list[EpisodeResult]) -> dict[str, float]:
     """Mean over episodes of each term's per-episode maximum (for a 0/1 term: the fraction of
     episodes that reached it; for a count such as `stacked`: the mean count reached)."""
-    keys = [key for key in (results[0].progress or {})] if results else []
+    keys = list(results[0].progress or {}) if results else []
     return {key: float(np.mean([(r.progress or {}).get(key, 0.0) for r in results])) for key in keys}
 
 

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
-from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec
+from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 
 logger = logging.getLogger("vihateleop.train")
 
@@ -213,10 +213,12 @@ class Trainer:
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
             observation_keys=tuple(k for k in (STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
         )  # fmt: skip
-        try:
-            self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
-        except ValueError as exc:
-            raise TrainingError(f"train.{exc}") from exc
+        if self.train_cfg.action_lowpass_hz is not None:
+            try:
+                check_lowpass_cutoff(self.train_cfg.action_lowpass_hz, meta.fps)
+            except ValueError as exc:
+                raise TrainingError(f"train.{exc}") from exc
+        self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in (STATE, "action")}
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
         torch.manual_seed(self.train_cfg.seed)

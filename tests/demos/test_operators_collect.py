@@ -142,6 +142,7 @@ def test_operator_demos_convert_to_a_lerobot_dataset_with_their_inputs(tmp_path,
         np.testing.assert_array_equal(columns["haptics.duty"][rows], raw["haptics.duty"])
 
 
+@pytest.mark.slow
 def test_cli_operator_source_and_its_settings(tmp_path, capped, capsys):
     capped["steps"] = 20
     code = collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "x"), "--source", "operator",
