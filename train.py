@@ -1,7 +1,7 @@
 """Train the visual-tactile (or vision-only) diffusion policy on a LeRobot dataset.
 
     python train.py --dataset datasets/lerobot/peg_in_hole --modality visual_tactile \\
-        --config configs/policy/cpu-small.yaml --out runs/peg_vt [--steps N] [--seed S] \\
+        --config configs/policy/cpu-small.yaml --out runs/peg_vt [--epochs E | --steps N] [--seed S] \\
         [--action-lowpass-hz HZ] [--device auto|cpu|cuda] [--resume]
 
 Writes checkpoints, loss.csv/loss.png and `final/` (the EMA policy, loadable with
@@ -30,7 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--modality", choices=MODALITIES, default="visual_tactile")
     parser.add_argument("--config", default="configs/policy/cpu-small.yaml", help="YAML with policy: and train: sections")
     parser.add_argument("--out", required=True, help="run folder")
-    parser.add_argument("--steps", type=int, help="override train.steps")
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--epochs", type=float, help="override the budget in passes over the dataset's frames (steps are derived)")
+    budget.add_argument("--steps", type=int, help="override the budget in optimisation steps")
     parser.add_argument("--seed", type=int, help="override train.seed")
     parser.add_argument("--action-lowpass-hz", type=float, help="override train.action_lowpass_hz: train on zero-phase low-passed action targets")
     parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
@@ -40,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         policy_overrides, train_overrides = load_run_config(args.config)
         if args.steps is not None:
-            train_overrides["steps"] = args.steps
+            train_overrides["steps"], train_overrides["epochs"] = args.steps, None
+        if args.epochs is not None:
+            train_overrides["epochs"] = args.epochs
         if args.seed is not None:
             train_overrides["seed"] = args.seed
         if args.action_lowpass_hz is not None:

@@ -13,6 +13,7 @@ TACTILE_POINTS = "observation.tactile_points"
 STATE = "observation.state"
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
+TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
 
 
 @PreTrainedConfig.register_subclass("vitac_diffusion")
@@ -30,10 +31,25 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     (shared by visual and tactile points, so a point means the same wherever it came from), the
     one-hot type left alone, deformation / `deformation_full_scale_mm` (0 for visual points).
     State and action are min-max normalised to [-1, 1] by LeRobot's processor from the dataset
-    statistics; point features are not (their transform is fixed here).
+    statistics, each range first widened about its middle to at least `min_max_floor`; point
+    features are not normalised by the processor (their transform is fixed here).
+
+    Tactile encodings (visual-tactile only; the vision policy is the same network without them):
+    "cloud" fuses the taxels into the visual cloud, one max-pooled point set (the paper's unified
+    cloud); "contact" leaves the cloud visual and adds per-pad contact features
+    (`encoder.contact_features`: deformation-weighted contact centroid in the cloud's frame, mean
+    deformation, contact area) through their own MLP, beside the state; "cloud+contact" does both.
+    Max-pooling a few dozen taxels into hundreds of visual points lets the encoder ignore where a
+    pad is touched; the contact branch cannot.
 
     Args:
         modality: "visual_tactile" or "vision".
+        tactile_encoding: "cloud", "contact" or "cloud+contact" (above).
+        contact_feature_dim: width of the contact-feature MLP.
+        contact_threshold_mm: a taxel deformed more than this counts towards the contact area.
+        min_max_floor: smallest normalisation range of a state or action dimension (rad): a joint
+            that barely moves in the demonstrations would otherwise turn a few mrad of drift at
+            rollout into values far outside [-1, 1].
         num_visual_points: use the first k points of the cloud (None: all). The sensor's cloud is
             in farthest-point order, so its first k points are themselves an FPS sample of k.
         tactile_pool: pool each pad's H x W taxels in k x k blocks (xyz mean, deformation max)
@@ -65,7 +81,12 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         }
     )
 
+    min_max_floor: float = 0.1
+
     num_visual_points: int | None = None
+    tactile_encoding: str = "cloud"
+    contact_feature_dim: int = 32
+    contact_threshold_mm: float = 0.05
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -102,6 +123,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         super().__post_init__()
         if self.modality not in MODALITIES:
             raise ValueError(f"modality must be one of {MODALITIES}, got {self.modality!r}")
+        if self.tactile_encoding not in TACTILE_ENCODINGS:
+            raise ValueError(f"tactile_encoding must be one of {TACTILE_ENCODINGS}, got {self.tactile_encoding!r}")
+        if self.min_max_floor < 0:
+            raise ValueError(f"min_max_floor must be >= 0, got {self.min_max_floor}")
         if self.prediction_type not in ("epsilon", "sample"):
             raise ValueError(f"prediction_type must be 'epsilon' or 'sample', got {self.prediction_type!r}")
         factor = 2 ** (len(self.down_dims) - 1)
@@ -127,14 +152,22 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             _, rows, cols = self.tactile_grid
             if rows % self.tactile_pool or cols % self.tactile_pool:
                 raise ValueError(f"tactile_pool ({self.tactile_pool}) must divide the taxel grid {self.tactile_grid[1:]}")
-        elif self.tactile_pool > 1 and self.uses_tactile:
-            raise ValueError("tactile_pool > 1 needs tactile_grid (P, H, W)")
+        elif self.uses_tactile and (self.tactile_pool > 1 or self.uses_contact_features):
+            raise ValueError("tactile_pool > 1 and contact features need tactile_grid (P, H, W)")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 
     @property
     def uses_tactile(self) -> bool:
         return self.modality == "visual_tactile"
+
+    @property
+    def uses_tactile_cloud(self) -> bool:
+        return self.uses_tactile and "cloud" in self.tactile_encoding
+
+    @property
+    def uses_contact_features(self) -> bool:
+        return self.uses_tactile and "contact" in self.tactile_encoding
 
     @property
     def required_inputs(self) -> tuple[str, ...]:

@@ -1,4 +1,5 @@
-"""Observation encoders: visual-tactile point fusion, a DP3-style point encoder, a state MLP."""
+"""Observation encoders: visual-tactile point fusion, per-pad contact features, a DP3-style point
+encoder, MLPs for state and contact features."""
 
 from __future__ import annotations
 
@@ -49,6 +50,56 @@ def pool_taxels(taxels: Tensor, grid: tuple[int, int, int], k: int) -> Tensor:
     xyz = blocks[..., :3].mean(dim=(3, 5))
     deformation = blocks[..., 3:].amax(dim=(3, 5))
     return torch.cat([xyz, deformation], dim=-1).reshape(B, -1, 4)
+
+
+CONTACT_FEATURES = 5
+"""Per pad: contact centroid x, y, z (normalised like the cloud), mean deformation, contact area."""
+
+
+def contact_features(
+    taxels: Tensor,
+    grid: tuple[int, int, int],
+    workspace_min: Tensor,
+    workspace_max: Tensor,
+    deformation_full_scale_mm: float,
+    contact_threshold_mm: float = 0.05,
+    prior_mm: float = 0.05,
+) -> Tensor:
+    """Where and how hard each pad is touched: (B, P*H*W, 4) taxels -> (B, P, CONTACT_FEATURES).
+
+    For pad p with taxel positions x_i (m) and deformations d_i (mm), i = 1..n (n = H W):
+
+        centroid_p = (sum_i d_i x_i + prior_mm * mean_i x_i) / (sum_i d_i + prior_mm)
+        mean_p     = sum_i d_i / (n * deformation_full_scale_mm)
+        area_p     = #{i : d_i > contact_threshold_mm} / n
+
+    The centroid is the deformation-weighted contact point; the small prior pulls it to the pad
+    centre when nothing touches, so it moves smoothly from the pad centre to the contact patch
+    at first touch instead of jumping (or dividing by zero). It is mapped to [-1, 1] with the
+    same workspace transform as the cloud (`fuse_points`), so a policy can relate contacts to
+    visual points by differences. Taxels must come in row-major pad grids (the sensor's order).
+    """
+    B = taxels.shape[0]
+    P, H, W = grid
+    pads = taxels.reshape(B, P, H * W, 4)
+    xyz, d = pads[..., :3], pads[..., 3].clamp_min(0.0)
+    weight = d.sum(-1, keepdim=True)
+    centroid = ((d.unsqueeze(-1) * xyz).sum(-2) + prior_mm * xyz.mean(-2)) / (weight + prior_mm)
+    centroid = (centroid - workspace_min) * (2.0 / (workspace_max - workspace_min)) - 1.0
+    mean = weight / (H * W * deformation_full_scale_mm)
+    area = (d > contact_threshold_mm).float().mean(-1, keepdim=True)
+    return torch.cat([centroid, mean, area], dim=-1)
+
+
+class ContactEncoder(nn.Module):
+    """(B, P, CONTACT_FEATURES) per-pad contact features -> (B, out_dim), an MLP over all pads."""
+
+    def __init__(self, num_pads: int, out_dim: int):
+        super().__init__()
+        self.mlp = nn.Sequential(nn.Linear(num_pads * CONTACT_FEATURES, out_dim), nn.ReLU(), nn.Linear(out_dim, out_dim))
+
+    def forward(self, features: Tensor) -> Tensor:
+        return self.mlp(features.flatten(1))
 
 
 class PointEncoder(nn.Module):

@@ -22,7 +22,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
-from vihateleop_policy.encoder import PointEncoder, StateEncoder, fuse_points, pool_taxels
+from vihateleop_policy.encoder import ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels
 from vihateleop_policy.unet import ConditionalUnet1D
 
 
@@ -34,7 +34,11 @@ class ViTacDiffusionModel(nn.Module):
         self.action_dim = config.output_features[ACTION].shape[0]
         self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim)
         self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
-        cond_dim = config.n_obs_steps * (config.point_feature_dim + config.state_feature_dim)
+        step_dim = config.point_feature_dim + config.state_feature_dim
+        if config.uses_contact_features:
+            self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim)
+            step_dim += config.contact_feature_dim
+        cond_dim = config.n_obs_steps * step_dim
         self.unet = ConditionalUnet1D(
             self.action_dim, cond_dim, config.down_dims, config.kernel_size, config.n_groups,
             config.diffusion_step_embed_dim, config.unet_blocks_per_level,
@@ -76,17 +80,22 @@ class ViTacDiffusionModel(nn.Module):
         return self._traced_unet if self._traced_unet is not None and batch_size == self._traced_batch else self.unet
 
     def encode(self, batch: dict[str, Tensor]) -> Tensor:
-        """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim))."""
+        """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""
         c = self.config
         cloud = batch[POINT_CLOUD][:, :, : c.num_visual_points]
         B, T = cloud.shape[:2]
-        tactile = None
-        if c.uses_tactile:
-            tactile = batch[TACTILE_POINTS].flatten(0, 1)
-            if c.tactile_pool > 1:
-                tactile = pool_taxels(tactile, c.tactile_grid, c.tactile_pool)
-        points = fuse_points(cloud.flatten(0, 1), tactile, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm)
-        features = torch.cat([self.point_encoder(points), self.state_encoder(batch[STATE].flatten(0, 1))], dim=-1)
+        taxels = batch[TACTILE_POINTS].flatten(0, 1) if c.uses_tactile else None
+        fused = None
+        if c.uses_tactile_cloud:
+            fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
+        points = fuse_points(cloud.flatten(0, 1), fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm)
+        parts = [self.point_encoder(points), self.state_encoder(batch[STATE].flatten(0, 1))]
+        if c.uses_contact_features:
+            contacts = contact_features(
+                taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, c.contact_threshold_mm,
+            )  # fmt: skip
+            parts.append(self.contact_encoder(contacts))
+        features = torch.cat(parts, dim=-1)
         return features.reshape(B, T * features.shape[-1])
 
     def compute_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:

@@ -35,6 +35,18 @@ class AddPointBatchDimensionStep(ObservationProcessorStep):
         return features
 
 
+def floor_min_max(stats: dict[str, dict[str, torch.Tensor]], keys: tuple[str, ...], floor: float) -> dict[str, dict[str, torch.Tensor]]:
+    """Copy of `stats` whose min/max ranges for `keys` are at least `floor` wide, widened about
+    their middle: [m - max(r, floor) / 2, m + max(r, floor) / 2] for range r = max - min and
+    m = (min + max) / 2. Other statistics and keys are kept as they are."""
+    out = {key: dict(value) for key, value in stats.items()}
+    for key in keys:
+        low, high = out[key]["min"], out[key]["max"]
+        middle, half = (low + high) / 2, torch.clamp(high - low, min=floor) / 2
+        out[key]["min"], out[key]["max"] = middle - half, middle + half
+    return out
+
+
 def make_vitac_diffusion_pre_post_processors(
     config: ViTacDiffusionConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
 ) -> tuple[PolicyProcessorPipeline[dict[str, Any], dict[str, Any]], PolicyProcessorPipeline[PolicyAction, PolicyAction]]:

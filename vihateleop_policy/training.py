@@ -29,10 +29,11 @@ import copy
 import csv
 import json
 import logging
+import math
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,9 @@ class TrainConfig:
 
     Attributes:
         steps: optimisation steps in all (a resumed run continues up to this number).
+        epochs: when set, the budget in passes over the dataset's frames instead:
+            steps = ceil(epochs * frames / batch_size), derived when the dataset is known (the
+            run's config.json records both).
         batch_size: windows per step.
         lr, weight_decay, betas: AdamW.
         warmup_steps: linear warm-up before the cosine decay to 0 at `steps`.
@@ -70,6 +74,7 @@ class TrainConfig:
     """
 
     steps: int = 2000
+    epochs: float | None = None
     batch_size: int = 64
     lr: float = 1e-4
     weight_decay: float = 1e-6
@@ -87,6 +92,8 @@ class TrainConfig:
         for name in ("steps", "batch_size", "checkpoint_every", "log_every", "num_threads"):
             if int(getattr(self, name)) < 1:
                 raise TrainingError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.epochs is not None and not self.epochs > 0:
+            raise TrainingError(f"train.epochs must be > 0 (or unset), got {self.epochs}")
         if not 0 <= self.ema_decay < 1:
             raise TrainingError(f"train.ema_decay must lie in [0, 1), got {self.ema_decay}")
 
@@ -170,7 +177,7 @@ class Trainer:
         device: str = "auto",
     ):
         from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
-        from vihateleop_policy.processor_vitac import make_vitac_diffusion_pre_post_processors
+        from vihateleop_policy.processor_vitac import floor_min_max, make_vitac_diffusion_pre_post_processors
 
         self.out = Path(out)
         self.train_cfg = train or TrainConfig()
@@ -219,7 +226,11 @@ class Trainer:
             except ValueError as exc:
                 raise TrainingError(f"train.{exc}") from exc
         self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
+        if self.train_cfg.epochs is not None:
+            steps = math.ceil(self.train_cfg.epochs * len(self.dataset) / self.train_cfg.batch_size)
+            self.train_cfg = replace(self.train_cfg, steps=steps)
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in (STATE, "action")}
+        stats = floor_min_max(stats, (STATE, "action"), self.policy_cfg.min_max_floor)
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
         torch.manual_seed(self.train_cfg.seed)
         self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
@@ -242,7 +253,7 @@ class Trainer:
 
         provenance = dataset_provenance(dataset_root)
         self.run_config = {
-            "dataset": str(Path(dataset_root).resolve()), "task": provenance.get("task"),
+            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "task": provenance.get("task"),
             "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
             "modality": modality, "device": self.device,
             "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
@@ -315,6 +326,8 @@ class Trainer:
         changed = {k for k in old if old[k] != new[k]}
         if saved.get("dataset") != self.run_config["dataset"]:
             changed.add("dataset")
+        if saved.get("dataset_frames", self.run_config["dataset_frames"]) != self.run_config["dataset_frames"]:
+            changed.add("dataset_frames")
         if changed:
             raise TrainingError(f"checkpoint {path} was made with other settings ({sorted(changed)} differ); start a new run or use them")
         try:

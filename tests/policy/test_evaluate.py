@@ -89,6 +89,33 @@ def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 
 
+def test_learning_curve_evaluates_each_checkpoint_once(runs, tmp_path, monkeypatch):
+    from vihateleop_policy import learning_curve, rollout
+
+    data = runs["vision"].parent / "data"
+    run = tmp_path / "curve_run"
+    Trainer(data, run, "vision", TINY, TrainConfig(steps=4, batch_size=8, checkpoint_every=2, log_every=2), "cpu").run(progress=False)
+    calls = []
+    original = rollout.run_episodes
+    monkeypatch.setattr(rollout, "run_episodes", lambda *a, **kw: calls.append(a[0]) or original(*a, **kw))
+    result = learning_curve.curve(run, episodes=2, seed=5000, workers=1, progress=False, max_steps=15)
+    frames = json.loads((run / "config.json").read_text())["dataset_frames"]
+    assert [r["step"] for r in result["rows"]] == [2, 4] and len(calls) == 2
+    assert [r["passes"] for r in result["rows"]] == [round(2 * 8 / frames, 3), round(4 * 8 / frames, 3)]
+    for row in result["rows"]:
+        assert row["successes"] == sum(row["outcomes"]) and len(row["outcomes"]) == 2
+        assert row["wilson_95"] == list(wilson_interval(row["successes"], 2))
+    assert json.loads((run / "curve_5000x2.json").read_text()) == json.loads(json.dumps(result))
+    learning_curve.curve(run, episodes=2, seed=5000, workers=1, progress=False, max_steps=15)
+    assert len(calls) == 2  # finished checkpoints are not rolled out again
+    learning_curve.plot([result], tmp_path / "curve.png")
+    assert (tmp_path / "curve.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="benchmark seeds"):
+        learning_curve.curve(run, episodes=2, seed=1099, workers=1)
+    with pytest.raises(ValueError, match="demonstration seeds"):
+        learning_curve.curve(run, episodes=2, seed=0, workers=1)
+
+
 # ---------------------------------------------------------------- statistics against the formulas
 @pytest.mark.parametrize("k, n", [(0, 10), (3, 10), (10, 10), (27, 100), (50, 100)])
 def test_wilson_interval_matches_its_formula(k, n):

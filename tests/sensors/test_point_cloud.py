@@ -83,6 +83,20 @@ def test_fps_spreads_points_and_repeats_when_short():
     np.testing.assert_array_equal(farthest_point_sample(clustered, 50), farthest_point_sample(clustered, 50))
 
 
+def test_short_clouds_come_in_farthest_point_order():
+    """Fewer hits than points: every prefix is still spread out (policies take the first k)."""
+    line = np.stack([np.linspace(0.0, 1.0, 40), np.zeros(40), np.zeros(40)], axis=1)  # scan order along x
+    cloud = farthest_point_sample(line, 64)
+    assert cloud.shape == (64, 3)
+    np.testing.assert_array_equal(cloud[40:], cloud[:24])  # the FPS order repeats
+    assert len(np.unique(cloud[:40], axis=0)) == 40
+    # The first four points of an FPS order over a segment span it: both ends and near the middle.
+    xs = np.sort(cloud[:4, 0])
+    assert xs[0] == 0.0 and xs[-1] == 1.0 and np.ptp(cloud[:4, 0]) == 1.0
+    assert np.abs(np.diff(xs)).min() > 0.2, xs
+    np.testing.assert_array_equal(farthest_point_sample(line[:1], 3), np.repeat(line[:1], 3, axis=0).astype(np.float32))
+
+
 def test_foveated_cast_equals_casting_every_pixel(grasp_scene):
     model, data, _ = grasp_scene
     same_strides = PointCloudConfig(robot_pixel_stride=2)

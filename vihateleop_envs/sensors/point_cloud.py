@@ -20,7 +20,8 @@ out of its hole gets well over 30 points before sampling.
 
 Frames and units: points in metres, world frame (the robot base frame of the single-arm scene;
 the midway frame of the bimanual one). If fewer than `num_points` points survive the crop, the
-cloud repeats them cyclically (no fake points); an empty crop gives the crop box centre.
+cloud holds all of them in farthest-point order, repeated cyclically (no fake points), so its
+first k points are an FPS sample of k whatever the count; an empty crop gives the crop box centre.
 """
 
 from __future__ import annotations
@@ -230,18 +231,21 @@ class PointCloudCamera:
 
 
 def farthest_point_sample(points: np.ndarray, num_points: int, fallback: np.ndarray | None = None) -> np.ndarray:
-    """Deterministic farthest-point sampling to exactly `num_points` points, (num_points, 3) float32.
+    """Deterministic farthest-point sampling to exactly `num_points` points, (num_points, 3) float32,
+    in selection order: every prefix of the result is itself a farthest-point sample.
 
-    Fewer input points than asked for are repeated cyclically; an empty input gives `fallback`
-    (zeros if None) with a warning.
+    With no more input points than asked for, all of them are put in farthest-point order and the
+    order is repeated cyclically (a scan-order repeat would make a prefix a strip of the image);
+    an empty input gives `fallback` (zeros if None) with a warning.
     """
     m = len(points)
     if m == 0:
         logger.warning("point cloud is empty after cropping; filling it with the crop box centre")
         fill = np.zeros(3) if fallback is None else np.asarray(fallback, float)
         return np.tile(fill.astype(np.float32), (num_points, 1))
-    if m <= num_points:
-        return points[np.arange(num_points) % m].astype(np.float32)
     pts = np.ascontiguousarray(points, dtype=np.float32)
+    if m <= num_points:
+        order = np.asarray(fpsample.fps_sampling(pts, m, start_idx=0), dtype=np.int64) if m > 1 else np.zeros(1, np.int64)
+        return pts[order[np.arange(num_points) % m]]
     idx = fpsample.bucket_fps_kdline_sampling(pts, num_points, 3, start_idx=0)  # KD-tree height 3: fastest below ~5k points
     return pts[np.asarray(idx, dtype=np.int64)]

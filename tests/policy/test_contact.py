@@ -1,0 +1,142 @@
+"""Per-pad contact features, the contact branch of the visual-tactile policy, the normalisation floor."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from conftest import TINY_POLICY, tiny_frames
+
+from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
+from vihateleop_policy.encoder import contact_features
+from vihateleop_policy.processor_vitac import floor_min_max
+from vihateleop_policy.training import Trainer, TrainConfig
+
+LO, HI = torch.tensor([0.0, -0.5, 0.0]), torch.tensor([1.0, 0.5, 1.0])
+
+
+def _pad_grid(origin, rows=4, cols=4, pitch=0.002):
+    """Taxel xyz (rows*cols, 3) of a flat pad in row-major order, at `origin` (m)."""
+    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    xyz = np.stack([np.full(r.size, origin[0]), origin[1] + pitch * c.ravel(), origin[2] + pitch * r.ravel()], axis=1)
+    return xyz.astype(np.float32)
+
+
+def _normalised(p):
+    return (torch.as_tensor(p, dtype=torch.float32) - LO) * (2.0 / (HI - LO)) - 1.0
+
+
+def test_a_known_patch_gives_its_centroid_total_and_area():
+    pads = [_pad_grid((0.5, 0.0, 0.3)), _pad_grid((0.5, 0.1, 0.3)), _pad_grid((0.6, 0.0, 0.4))]
+    deformation = np.zeros((3, 16), np.float32)
+    patch = [5, 6, 9]  # rows 1-2, cols 1-2 of pad 0
+    deformation[0, patch] = [1.0, 2.0, 1.0]
+    deformation[1, 15] = 0.5  # a corner of pad 1
+    taxels = np.concatenate([np.concatenate([xyz, d[:, None]], axis=1) for xyz, d in zip(pads, deformation)])
+    features = contact_features(torch.from_numpy(taxels)[None], (3, 4, 4), LO, HI, deformation_full_scale_mm=2.0,
+                                contact_threshold_mm=0.05, prior_mm=0.0)[0]  # fmt: skip
+    weights = deformation[0, patch]
+    expected_centroid = (pads[0][patch] * weights[:, None]).sum(0) / weights.sum()
+    torch.testing.assert_close(features[0, :3], _normalised(expected_centroid))
+    torch.testing.assert_close(features[0, 3], torch.tensor(4.0 / (16 * 2.0)))
+    torch.testing.assert_close(features[0, 4], torch.tensor(3 / 16))
+    torch.testing.assert_close(features[1, :3], _normalised(pads[1][15]))
+    torch.testing.assert_close(features[1, 4], torch.tensor(1 / 16))
+    # pad 2 is untouched: with no prior its centroid is undefined, with the prior it is the pad centre
+    with_prior = contact_features(torch.from_numpy(taxels)[None], (3, 4, 4), LO, HI, 2.0)[0]
+    torch.testing.assert_close(with_prior[2, :3], _normalised(pads[2].mean(0)))
+    assert with_prior[2, 3] == 0 and with_prior[2, 4] == 0
+
+
+def test_the_centroid_moves_smoothly_from_the_pad_centre_to_the_contact():
+    xyz = _pad_grid((0.5, 0.0, 0.3))
+    centroids = []
+    for depth in (0.0, 1e-3, 1e-2, 0.1, 1.0, 2.0):
+        taxels = np.concatenate([xyz, np.zeros((16, 1), np.float32)], axis=1)
+        taxels[0, 3] = depth
+        centroids.append(contact_features(torch.from_numpy(taxels)[None], (1, 4, 4), LO, HI, 2.0)[0, 0, :3])
+    steps = torch.stack([(c - centroids[0]).norm() for c in centroids])
+    assert torch.all(steps[1:] >= steps[:-1])  # monotone towards the touched taxel
+    torch.testing.assert_close(centroids[-1], _normalised(xyz[0]), atol=0.002, rtol=0)
+    assert (centroids[1] - centroids[0]).norm() < 1e-3  # a faint touch barely moves it
+
+
+def _config(modality, encoding):
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    inputs = {STATE: PolicyFeature(FeatureType.STATE, (4,)), POINT_CLOUD: PolicyFeature(FeatureType.ENV, (24, 3)),
+              TACTILE_POINTS: PolicyFeature(FeatureType.ENV, (12, 4))}  # fmt: skip
+    if modality == "vision":
+        inputs.pop(TACTILE_POINTS)
+    return ViTacDiffusionConfig(modality=modality, tactile_encoding=encoding, tactile_grid=(3, 2, 2), input_features=inputs,
+                                output_features={"action": PolicyFeature(FeatureType.ACTION, (4,))}, device="cpu",
+                                push_to_hub=False, **TINY_POLICY)  # fmt: skip
+
+
+def test_the_vision_network_is_the_same_whatever_the_tactile_encoding():
+    from vihateleop_policy.modeling_vitac import ViTacDiffusionModel
+
+    models = {}
+    for encoding in ("cloud", "contact", "cloud+contact"):
+        torch.manual_seed(0)
+        models[encoding] = ViTacDiffusionModel(_config("vision", encoding))
+    reference = models["cloud"].state_dict()
+    for model in models.values():
+        state = model.state_dict()
+        assert state.keys() == reference.keys() and all(torch.equal(state[k], reference[k]) for k in state)
+    torch.manual_seed(0)
+    tactile = ViTacDiffusionModel(_config("visual_tactile", "contact")).state_dict()
+    added = {k.split(".")[0] for k in tactile.keys() - reference.keys()}
+    assert added == {"contact_encoder"}
+    # besides the new branch only the conditioning layers widen (by the contact features)
+    widened = {k for k in reference if tactile[k].shape != reference[k].shape}
+    assert widened and all(k.endswith(("film.1.weight",)) for k in widened), widened
+
+
+@pytest.fixture(scope="module")
+def trained_contact(tiny_dataset, tmp_path_factory):
+    train = TrainConfig(steps=600, batch_size=32, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=600, log_every=50)
+    trainer = Trainer(tiny_dataset, tmp_path_factory.mktemp("run") / "contact", "visual_tactile",
+                      TINY_POLICY | {"tactile_encoding": "contact"}, train, "cpu")  # fmt: skip
+    trainer.run(progress=False)
+    return trainer
+
+
+def test_the_contact_policy_learns_and_follows_the_deformation(trained_contact):
+    trainer = trained_contact
+    assert trainer.history[-1]["loss"] < 0.3 * trainer.history[0]["loss"]
+    frame = list(tiny_frames(0))[8]
+    base = {k: torch.from_numpy(frame[k])[None, None].repeat(1, 2, *([1] * frame[k].ndim)) for k in (STATE, POINT_CLOUD, TACTILE_POINTS)}
+    pressed = {k: v.clone() for k, v in base.items()}
+    pressed[TACTILE_POINTS][..., 3] += 1.5
+    noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(2))
+    outs = [trainer.ema.model.generate_actions(trainer.preprocessor(b), noise) for b in (base, pressed)]
+    assert (outs[0] - outs[1]).abs().max() > 0.05
+    # the cloud holds no taxels in this encoding: moving them only acts through the contact branch
+    assert trainer.ema.model.encode(trainer.preprocessor(base)).shape[-1] == 2 * (32 + 16 + 32)
+
+
+def test_normalisation_ranges_are_floored_about_their_middle(tiny_dataset, tmp_path):
+    stats = {"action": {"min": torch.tensor([0.0, 1.0]), "max": torch.tensor([0.5, 1.002]), "mean": torch.tensor([0.2, 1.001])}}
+    floored = floor_min_max(stats, ("action",), 0.1)
+    torch.testing.assert_close(floored["action"]["min"], torch.tensor([0.0, 0.951]))
+    torch.testing.assert_close(floored["action"]["max"], torch.tensor([0.5, 1.051]))
+    assert floored["action"]["mean"] is stats["action"]["mean"] and stats["action"]["min"][1] == 1.0  # input untouched
+    # the trainer's processors normalise with the floored ranges
+    train = TrainConfig(steps=1, batch_size=4, checkpoint_every=1)
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY | {"min_max_floor": 100.0}, train, "cpu")
+    state = torch.from_numpy(list(tiny_frames(3))[19][STATE])[None]
+    normalised = trainer.preprocessor({STATE: state, POINT_CLOUD: torch.zeros(1, 24, 3)})[STATE]
+    assert normalised.abs().max() < 0.05  # a 100 rad range leaves every state near 0
+
+
+def test_an_epoch_budget_derives_the_steps(tiny_dataset, tmp_path):
+    train = TrainConfig(epochs=2.5, batch_size=7, checkpoint_every=100)
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, train, "cpu")
+    frames = len(trainer.dataset)
+    assert frames == 80 and trainer.train_cfg.steps == int(np.ceil(2.5 * frames / 7))
+    assert trainer.run_config["train"]["epochs"] == 2.5 and trainer.run_config["dataset_frames"] == frames
+    with pytest.raises(ValueError, match="epochs must be > 0"):
+        dataclasses.replace(train, epochs=0)
