@@ -21,6 +21,13 @@ Dict of float32 arrays (P pads = 3 per arm, N points, H x W taxels):
 | tactile | (P, H, W) | mm, pad deformation maps, pads thumb, index, middle per arm |
 | tactile_points | (P*H*W, 4) | m (xyz, same frame as point_cloud) + mm (deformation) |
 | pixels | (h, w, 3) uint8 | front camera image, only with `include_pixels=True` |
+| privileged_state | (K,) | ground truth, only with `include_privileged_state=True` (below) |
+
+`privileged_state` is what the sensors only estimate, for diagnostics (a policy given it tells
+whether perception limits a task) and for probing what a policy's features hold; it is never a
+benchmark input. Layout: per arm the pinch point (3, m; `pinch_point`), then for each body of
+the task's `privileged_bodies` its position (3, m) and orientation (quaternion wxyz with w >= 0,
+4), then the task's targets (`_privileged_targets`, `privileged_target_dim` numbers, m).
 
 Episode
 -------
@@ -76,6 +83,8 @@ class ViHaTeleopEnv(gym.Env):
     crop_min_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_min_m
     crop_max_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_max_m
     settle_s: ClassVar[float] = 0.1
+    privileged_bodies: ClassVar[tuple[str, ...]] = ()
+    privileged_target_dim: ClassVar[int] = 0
 
     def __init__(
         self,
@@ -83,6 +92,7 @@ class ViHaTeleopEnv(gym.Env):
         tactile_resolution: tuple[int, int] = (16, 16),
         include_pixels: bool = False,
         pixels_size: tuple[int, int] = (240, 320),
+        include_privileged_state: bool = False,
         reward_type: RewardType = "dense",
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 640),
@@ -96,6 +106,7 @@ class ViHaTeleopEnv(gym.Env):
         self.reward_type = reward_type
         self.render_mode = render_mode
         self.include_pixels = include_pixels
+        self.include_privileged_state = include_privileged_state
         self.scene_config = SceneConfig(bimanual=self.bimanual, menagerie_root=menagerie_root)
         spec = build_scene_spec(self.scene_config)
         self._add_objects(spec)
@@ -137,6 +148,9 @@ class ViHaTeleopEnv(gym.Env):
         }
         if include_pixels:
             spaces["pixels"] = gym.spaces.Box(0, 255, shape=(*pixels_size, 3), dtype=np.uint8)
+        if include_privileged_state:
+            dim = 3 * len(self.robots) + 7 * len(self.privileged_bodies) + self.privileged_target_dim
+            spaces["privileged_state"] = gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
         self.observation_space = gym.spaces.Dict(spaces)
 
         self._step_count = 0
@@ -163,6 +177,10 @@ class ViHaTeleopEnv(gym.Env):
         """The task's verdict on the current state. `step` calls it once per control step; tasks
         with memory (hold timers, placing order) advance it on every call."""
         return self._evaluate()
+
+    def _privileged_targets(self) -> np.ndarray:
+        """The task's goal positions for `privileged_state` (`privileged_target_dim` numbers, m)."""
+        return np.zeros(0)
 
     def _after_compile(self) -> None:
         """Look up the task's model elements once (ids, index arrays)."""
@@ -211,6 +229,16 @@ class ViHaTeleopEnv(gym.Env):
         sites = self.robots[arm].pad_site_ids
         thumb, index, middle = self.data.site_xpos[sites]
         return (thumb + (index + middle) / 2) / 2
+
+    def privileged_state(self) -> np.ndarray:
+        """Ground truth for diagnostics, (K,) float32; layout in the module docstring."""
+        parts = [self.pinch_point(arm) for arm in range(len(self.robots))]
+        for name in self.privileged_bodies:
+            bid = self.body_id(name)
+            quat = self.data.xquat[bid]
+            parts += [self.data.xpos[bid], quat if quat[0] >= 0 else -quat]
+        parts.append(self._privileged_targets())
+        return np.concatenate(parts).astype(np.float32)
 
     @property
     def last_targets(self) -> np.ndarray:
@@ -315,6 +343,8 @@ class ViHaTeleopEnv(gym.Env):
         self._last_tactile = reading
         if self._pixels_renderer is not None:
             obs["pixels"] = self._pixels_renderer.render(self.data)
+        if self.include_privileged_state:
+            obs["privileged_state"] = self.privileged_state()
         return obs
 
     def _info(self, status: TaskStatus) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 POINT_CLOUD = "observation.point_cloud"
 TACTILE_POINTS = "observation.tactile_points"
 STATE = "observation.state"
+ENV_STATE = "observation.environment_state"
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -47,6 +48,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         tactile_encoding: "cloud", "contact" or "cloud+contact" (above).
         contact_feature_dim: width of the contact-feature MLP.
         contact_threshold_mm: a taxel deformed more than this counts towards the contact area.
+        privileged_state: a diagnostic, never a benchmark setting: append the ground truth
+            `observation.environment_state` (object poses and targets, the env's
+            `privileged_state`) to the joint state, to tell whether perception limits a task.
         min_max_floor: smallest normalisation range of a state or action dimension (rad): a joint
             that barely moves in the demonstrations would otherwise turn a few mrad of drift at
             rollout into values far outside [-1, 1].
@@ -81,6 +85,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         }
     )
 
+    privileged_state: bool = False
     min_max_floor: float = 0.1
 
     num_visual_points: int | None = None
@@ -171,7 +176,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
     @property
     def required_inputs(self) -> tuple[str, ...]:
-        return (STATE, POINT_CLOUD, TACTILE_POINTS) if self.uses_tactile else (STATE, POINT_CLOUD)
+        inputs = (STATE, POINT_CLOUD, TACTILE_POINTS) if self.uses_tactile else (STATE, POINT_CLOUD)
+        return inputs + ((ENV_STATE,) if self.privileged_state else ())
 
     def validate_features(self) -> None:
         missing = [k for k in self.required_inputs if k not in (self.input_features or {})]
@@ -210,15 +216,17 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
 
 
-def policy_features(dataset_features: dict, modality: str) -> tuple[dict, dict]:
-    """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality."""
+def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False) -> tuple[dict, dict]:
+    """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
+    (and the ground-truth environment state, for the privileged diagnostic)."""
     from lerobot.configs.types import PolicyFeature
 
-    wanted = [STATE, POINT_CLOUD] + ([TACTILE_POINTS] if modality == "visual_tactile" else [])
+    wanted = [STATE, POINT_CLOUD] + ([TACTILE_POINTS] if modality == "visual_tactile" else []) + ([ENV_STATE] if privileged_state else [])
     missing = [k for k in wanted + [ACTION] if k not in dataset_features]
     if missing:
         raise KeyError(f"the dataset lacks {missing} needed by the {modality} policy; it has {sorted(dataset_features)}")
-    kinds = {STATE: FeatureType.STATE, POINT_CLOUD: FeatureType.ENV, TACTILE_POINTS: FeatureType.ENV}
+    # The environment state is normalised like the joint state (min-max from the dataset statistics).
+    kinds = {STATE: FeatureType.STATE, ENV_STATE: FeatureType.STATE, POINT_CLOUD: FeatureType.ENV, TACTILE_POINTS: FeatureType.ENV}
     inputs = {k: PolicyFeature(type=kinds[k], shape=tuple(dataset_features[k]["shape"])) for k in wanted}
     outputs = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=tuple(dataset_features[ACTION]["shape"]))}
     return inputs, outputs

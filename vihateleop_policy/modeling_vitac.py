@@ -21,7 +21,7 @@ from diffusers import DDIMScheduler, DDPMScheduler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
-from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
+from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
 from vihateleop_policy.encoder import ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels
 from vihateleop_policy.unet import ConditionalUnet1D
 
@@ -31,6 +31,8 @@ class ViTacDiffusionModel(nn.Module):
         super().__init__()
         self.config = config
         state_dim = config.input_features[STATE].shape[0]
+        if config.privileged_state:
+            state_dim += config.input_features[ENV_STATE].shape[0]
         self.action_dim = config.output_features[ACTION].shape[0]
         self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim)
         self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
@@ -89,7 +91,10 @@ class ViTacDiffusionModel(nn.Module):
         if c.uses_tactile_cloud:
             fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
         points = fuse_points(cloud.flatten(0, 1), fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm)
-        parts = [self.point_encoder(points), self.state_encoder(batch[STATE].flatten(0, 1))]
+        state = batch[STATE].flatten(0, 1)
+        if c.privileged_state:
+            state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
+        parts = [self.point_encoder(points), self.state_encoder(state)]
         if c.uses_contact_features:
             contacts = contact_features(
                 taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, c.contact_threshold_mm,

@@ -25,6 +25,7 @@ ENV_TO_POLICY = {
     "agent_pos": "observation.state",
     "point_cloud": "observation.point_cloud",
     "tactile_points": "observation.tactile_points",
+    "privileged_state": "observation.environment_state",
 }
 
 
@@ -139,15 +140,17 @@ def run_episodes(
     import vihateleop_envs
 
     torch.set_num_threads(1)
+    runner = PolicyRunner(checkpoint, workers)
     env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
     if max_steps is not None:
         env_kwargs["max_episode_steps"] = max_steps
+    if runner.policy.config.privileged_state:
+        env_kwargs["include_privileged_state"] = True
     envs = gym.make_vec(
         vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
         vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
         **env_kwargs,
     )  # fmt: skip
-    runner = PolicyRunner(checkpoint, workers)
     dt = float(envs.get_attr("control_dt_s")[0])
     results: list[EpisodeResult] = []
     bar = tqdm(total=episodes, desc=f"eval {task} ({runner.modality})", unit="ep", disable=not progress)

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 
 logger = logging.getLogger("vihateleop.train")
@@ -202,11 +202,11 @@ class Trainer:
             meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
         except Exception as exc:
             raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
+        overrides = dict(policy_overrides or {})
         try:
-            inputs, outputs = policy_features(meta.features, modality)
+            inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")))
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
-        overrides = dict(policy_overrides or {})
         if "observation.tactile" in meta.features and "tactile_grid" not in overrides:
             overrides["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
         try:
@@ -218,7 +218,7 @@ class Trainer:
             raise TrainingError(f"bad policy settings: {exc}") from exc
         spec = WindowSpec(
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
-            observation_keys=tuple(k for k in (STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
+            observation_keys=tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
         )  # fmt: skip
         if self.train_cfg.action_lowpass_hz is not None:
             try:
@@ -229,8 +229,9 @@ class Trainer:
         if self.train_cfg.epochs is not None:
             steps = math.ceil(self.train_cfg.epochs * len(self.dataset) / self.train_cfg.batch_size)
             self.train_cfg = replace(self.train_cfg, steps=steps)
-        stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in (STATE, "action")}
-        stats = floor_min_max(stats, (STATE, "action"), self.policy_cfg.min_max_floor)
+        normalised = tuple(k for k in (STATE, ENV_STATE, "action") if k in inputs or k == "action")
+        stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in normalised}
+        stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
         torch.manual_seed(self.train_cfg.seed)
         self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)

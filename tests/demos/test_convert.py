@@ -56,6 +56,7 @@ def test_lerobot_reads_back_the_raw_arrays(raw, dataset):
         np.testing.assert_array_equal(columns["observation.tactile"][rows], episode.arrays["observation.tactile"])
         np.testing.assert_array_equal(columns["action"][rows], episode.arrays["action"])
         np.testing.assert_array_equal(columns["next.success"][rows].ravel(), episode.arrays["is_success"])
+        np.testing.assert_array_equal(columns["observation.environment_state"][rows], episode.arrays["observation.privileged_state"])
     item = ds[10]
     assert item["task"].startswith("Pick up the chip")
 

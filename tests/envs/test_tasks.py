@@ -3,6 +3,7 @@
 import re
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -235,6 +236,28 @@ def test_record_video_writes_a_playable_mp4(tmp_path):
     assert videos, list(tmp_path.iterdir())
     frames = iio.imread(videos[0], index=None)
     assert frames.shape[0] >= 12 and frames.shape[1:] == (120, 160, 3)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_privileged_state_is_the_ground_truth_in_its_documented_layout(task):
+    env = make(task, include_privileged_state=True)
+    obs, _ = env.reset(seed=3)
+    for _ in range(3):
+        obs, *_ = env.step(env.home_targets())
+    state = obs["privileged_state"]
+    assert env.observation_space.contains(obs)
+    n_arms = len(env.robots)
+    assert state.shape == (3 * n_arms + 7 * len(env.privileged_bodies) + env.privileged_target_dim,)
+    for arm in range(n_arms):
+        np.testing.assert_allclose(state[3 * arm : 3 * arm + 3], env.pinch_point(arm), atol=1e-6)
+    for k, name in enumerate(env.privileged_bodies):
+        pose = state[3 * n_arms + 7 * k : 3 * n_arms + 7 * k + 7]
+        pos, R = env.object_pose(name)
+        np.testing.assert_allclose(pose[:3], pos, atol=1e-6)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, R.ravel())
+        assert pose[3] >= 0 and abs(abs(np.dot(pose[3:], quat)) - 1) < 1e-5
+    assert "privileged_state" not in make(task).reset(seed=3)[0]  # off by default
 
 
 def test_observation_keyword_arguments_shape_the_observations():

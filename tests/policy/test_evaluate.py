@@ -89,6 +89,17 @@ def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 
 
+def test_a_privileged_policy_reads_the_ground_truth_in_training_and_rollout(runs, tmp_path):
+    data = runs["vision"].parent / "data"
+    run = tmp_path / "privileged"
+    trainer = Trainer(data, run, "vision", TINY | {"privileged_state": True}, TrainConfig(steps=2, batch_size=8, checkpoint_every=2), "cpu")
+    assert trainer.dataset.arrays["observation.environment_state"].shape[1] == 3 + 7 + 2  # pinch point, chip pose, container
+    trainer.run(progress=False)
+    assert trainer.ema.model.state_encoder.mlp[0].in_features == 23 + 12
+    results = run_episodes(run / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=5)
+    assert len(results) == 1 and results[0].length == 5
+
+
 def test_learning_curve_evaluates_each_checkpoint_once(runs, tmp_path, monkeypatch):
     from vihateleop_policy import learning_curve, rollout
 

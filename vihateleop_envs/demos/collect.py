@@ -59,6 +59,7 @@ def _env(task: str, render: bool):
     key = (task, render)
     if key not in _worker_envs:
         kwargs = {"render_mode": "rgb_array", "render_size": VIDEO_SIZE} if render else {}
+        kwargs["include_privileged_state"] = True  # recorded for diagnostics; policies never see it by default
         _worker_envs[key] = gym.make(vihateleop_envs.env_id(task), **kwargs).unwrapped
     return _worker_envs[key]
 

@@ -19,6 +19,7 @@ Features (shapes fixed per dataset, from the first episode):
 | observation.tactile_points | (P*H*W, 4) | observation.tactile_points |
 | observation.pad_force | (P,) | pad_force_n |
 | observation.images.front | (h, w, 3) image | observation.pixels, with `--with-images` |
+| observation.environment_state | (K,) | observation.privileged_state (ground truth for diagnostics, when recorded) |
 | action | (A,) | action, names = joint names |
 | next.reward | (1,) | reward |
 | next.success | (1,) bool | is_success |
@@ -56,6 +57,7 @@ RAW_TO_FEATURE = {
     "observation.tactile_points": "observation.tactile_points",
     "pad_force_n": "observation.pad_force",
     "observation.pixels": "observation.images.front",
+    "observation.privileged_state": "observation.environment_state",
     "action": "action",
     "reward": "next.reward",
     "is_success": "next.success",

@@ -13,6 +13,7 @@ Arrays (float32 unless stated):
 | observation.tactile | (T, P, H, W) | pad deformation, mm |
 | observation.tactile_points | (T, P*H*W, 4) | taxel xyz (m) + deformation (mm) |
 | observation.pixels | (T, h, w, 3) uint8 | optional front-camera RGB |
+| observation.privileged_state | (T, K) | optional ground truth (object poses, targets; the env's `privileged_state`), for diagnostics |
 | action | (T, A) | joint-position targets sent, rad |
 | reward | (T,) | env reward of step t |
 | timestamp_s | (T,) float64 | t * control period |
@@ -65,6 +66,7 @@ REQUIRED_KEYS: tuple[str, ...] = (
 )
 OPTIONAL_KEYS: tuple[str, ...] = (
     "observation.pixels",
+    "observation.privileged_state",
     "peak_finger_force_n",
     "operator.wrist_pose",
     "operator.keypoints",

@@ -58,6 +58,7 @@ class BimanualHandoverEnv(ViHaTeleopEnv):
 
     bimanual = True
     episode_s = 40.0
+    privileged_bodies = ("container",)
     task_description = "Pick up the container with the right hand and hand it over to the left hand without spilling."
     crop_min_m = (0.15, -0.75, 0.004)
     crop_max_m = (0.95, 0.75, 0.6)

@@ -60,6 +60,8 @@ class ChipGraspEnv(FragileObjectEnv):
     """
 
     episode_s = 30.0
+    privileged_bodies = ("chip",)
+    privileged_target_dim = 2
     task_description = "Pick up the chip and put it into the tube container without breaking it."
     fragile_body = "chip"
     break_force_n = 1.2
@@ -81,6 +83,10 @@ class ChipGraspEnv(FragileObjectEnv):
         pos = self.object_pose("chip")[0]
         inside = np.linalg.norm(pos[:2] - self.container_xy) < CONTAINER_INNER_RADIUS_M
         return bool(inside and pos[2] < CONTAINER_WALL_M + CONTAINER_HEIGHT_M)
+
+    def _privileged_targets(self) -> np.ndarray:
+        """Container centre xy (2)."""
+        return np.asarray(self.container_xy)
 
     def _evaluate(self) -> TaskStatus:
         pos = self.object_pose("chip")[0]

@@ -60,6 +60,7 @@ class CubeStackEnv(ViHaTeleopEnv):
     """
 
     episode_s = 60.0
+    privileged_bodies = tuple(f"{name}_cube" for name in CUBES)
     task_description = "Stack the blue cube on the red cube, then the yellow cube on the blue cube."
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:

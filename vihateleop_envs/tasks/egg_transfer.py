@@ -59,6 +59,8 @@ class EggTransferEnv(FragileObjectEnv):
     """
 
     episode_s = 30.0
+    privileged_bodies = ("egg",)
+    privileged_target_dim = 2
     task_description = "Pick up the egg and place it in the bowl without breaking it."
     fragile_body = "egg"
     break_force_n = 2.5
@@ -76,6 +78,10 @@ class EggTransferEnv(FragileObjectEnv):
     def egg_in_bowl(self) -> bool:
         pos = self.object_pose("egg")[0]
         return bool(np.linalg.norm(pos[:2] - self.bowl_xy) < BOWL_INNER_RADIUS_M and pos[2] < BOWL_WALL_M + BOWL_HEIGHT_M)
+
+    def _privileged_targets(self) -> np.ndarray:
+        """Bowl centre xy (2)."""
+        return np.asarray(self.bowl_xy)
 
     def _evaluate(self) -> TaskStatus:
         pos = self.object_pose("egg")[0]

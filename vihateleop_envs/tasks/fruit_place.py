@@ -59,6 +59,8 @@ class FruitPlaceEnv(ViHaTeleopEnv):
     """
 
     episode_s = 45.0
+    privileged_bodies = tuple(FRUITS)
+    privileged_target_dim = 2
     task_description = "Place the orange in the basket, then the lime in the same basket."
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:
@@ -85,6 +87,10 @@ class FruitPlaceEnv(ViHaTeleopEnv):
         pos = self.object_pose(fruit)[0]
         inside = np.all(np.abs(pos[:2] - self.basket_xy) < np.asarray(BASKET_INNER_HALF_M))
         return bool(inside and pos[2] < BASKET_WALL_M + BASKET_HEIGHT_M)
+
+    def _privileged_targets(self) -> np.ndarray:
+        """Basket centre xy (2)."""
+        return np.asarray(self.basket_xy)
 
     def _evaluate(self) -> TaskStatus:
         inside = {f: self.in_basket(f) for f in FRUITS}

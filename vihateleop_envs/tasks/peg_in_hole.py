@@ -61,6 +61,8 @@ class PegInHoleEnv(ViHaTeleopEnv):
     """
 
     episode_s = 40.0
+    privileged_bodies = ("tube",)
+    privileged_target_dim = 3
     task_description = "Pull the tube out of its hole and insert it into the other hole."
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:
@@ -85,6 +87,10 @@ class PegInHoleEnv(ViHaTeleopEnv):
         pos, R = self.object_pose("tube")
         bottom = pos - R[:, 2] * TUBE_HALF_LENGTH_M
         return bottom, float(np.linalg.norm(bottom[:2] - self.target_hole_xy)), tilt_rad(R)
+
+    def _privileged_targets(self) -> np.ndarray:
+        """Target hole centre at its rim (3)."""
+        return np.array([*self.target_hole_xy, self.rim_z_m])
 
     def _evaluate(self) -> TaskStatus:
         bottom, offset, tilt = self.tube_state()
