@@ -3,6 +3,8 @@
     python evaluate.py --policy runs/peg_vt [--task PegInHole] --episodes 100 --seed 1000 \\
         [--workers 2] [--videos 4] --out results/peg_vt.json
     python evaluate.py --compare runs/peg_vision runs/peg_vt --episodes 100 --out results/peg/
+    python evaluate.py --compare runs/peg_vision_s0,runs/peg_vision_s1,runs/peg_vision_s2 \\
+        runs/peg_vt_s0,runs/peg_vt_s1,runs/peg_vt_s2 --episodes 100 --out results/peg/
 
 A run folder is evaluated through its `final/` checkpoint (never a best-of-history one); the task
 comes from the run's config unless given. Episode i uses seed `seed + i` for every policy, so the
@@ -12,6 +14,11 @@ paper's table V: success rates with 95% Wilson intervals, the difference, McNema
 the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. A comparison
 that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
 its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
+
+Either side of `--compare` may be a comma-separated list of runs: the same recipe trained with
+several seeds. Then the comparison treats training runs as the units (`vihateleop_envs.stats`:
+an exact permutation test over the runs' labels and Welch's t-test on their rates), reports each
+run's rate, the pooled rates and the seed spread, and keeps McNemar's test for the seed pairs.
 """
 
 from __future__ import annotations
@@ -24,7 +31,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vihateleop_policy.report import MODALITY_LABEL, bar_chart, compare, machine, markdown_table, write_json
+from vihateleop_policy.report import (
+    MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
+)
 from vihateleop_policy.rollout import run_episodes, summarise, timestamp
 
 
@@ -88,11 +97,50 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
     }
 
 
+def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
+    name = Path(run).name
+    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers)
+    if previous is not None:
+        print(f"{run}: reusing its finished report {out / f'{name}.json'}")
+        return previous
+    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None)
+    write_json(out / f"{name}.json", report)
+    return report
+
+
+def write_pair(out: Path, reports: list[dict[str, Any]], args: argparse.Namespace) -> None:
+    """One run per side: McNemar's and Fisher's tests, table V, a bar chart."""
+    test = compare(*reports)
+    labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
+    row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
+    write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
+                                         "first": row["first"], "second": row["second"], "test": test,
+                                         "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
+    (out / "table.md").write_text(markdown_table([row]))
+    bar_chart(out / "success.png", [row])
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if args.videos else ''})")
+
+
+def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> None:
+    """Several training runs per side: runs as the units (module docstring)."""
+    task = reports[0][0]["task"]
+    labels = [MODALITY_LABEL.get(group[0]["modality"], Path(group[0]["run"]).name) for group in reports]
+    result = compare_seeds(*reports)
+    write_json(out / "comparison.json", {"task": task, "labels": labels, **result, "machine": machine(), "command": " ".join(sys.argv)})
+    (out / "table.md").write_text(markdown_seed_table(task, labels, result))
+    seed_bar_chart(out / "success.png", task, labels, result)
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--policy", help="run folder (or checkpoint folder) to evaluate")
-    which.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"), help="two runs, e.g. vision then visual-tactile")
+    which.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"),
+                       help="two runs, e.g. vision then visual-tactile; each may be a comma-separated list of training seeds' runs")
     parser.add_argument("--task", help="task name (default: the run's)")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i")
@@ -109,29 +157,18 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0
         out = Path(args.out)
-        reports = []
-        for run in args.compare:
-            name = Path(run).name
-            previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers)
-            if previous is not None:
-                print(f"{run}: reusing its finished report {out / f'{name}.json'}")
-                reports.append(previous)
-                continue
-            reports.append(evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos,
-                                    out / "videos" / name if args.videos else None))  # fmt: skip
-            write_json(out / f"{name}.json", reports[-1])
-        if reports[0]["task"] != reports[1]["task"]:
-            raise ValueError(f"the runs are for different tasks ({reports[0]['task']} vs {reports[1]['task']})")
-        test = compare(*reports)
-        labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
-        row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
-        write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
-                                             "first": row["first"], "second": row["second"], "test": test,
-                                             "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
-        (out / "table.md").write_text(markdown_table([row]))
-        bar_chart(out / "success.png", [row])
-        print((out / "table.md").read_text())
-        print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if args.videos else ''})")
+        groups = [[run for run in side.split(",") if run] for side in args.compare]
+        names = [Path(run).name for group in groups for run in group]
+        if len(set(names)) != len(names):
+            raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
+        tasks = {args.task or resolve(run)[1].get("task") for group in groups for run in group}  # every run checked before any rollout
+        if len(tasks) != 1:
+            raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
+        reports = [[evaluated(run, out, args) for run in group] for group in groups]
+        if all(len(group) == 1 for group in reports):
+            write_pair(out, [group[0] for group in reports], args)
+        else:
+            write_seed_comparison(out, reports)
         return 0
     except (FileNotFoundError, ValueError) as err:
         print(f"evaluate.py: {err}", file=sys.stderr)

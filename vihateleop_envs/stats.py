@@ -11,12 +11,29 @@ Thin, named wrappers over SciPy so that reports state exactly which test they us
 - `wilcoxon_signed_rank(x, y, zero_method)`: two-sided Wilcoxon signed-rank test of paired
   samples (`scipy.stats.wilcoxon`), with SciPy's zero handling ("wilcox": zero differences are
   dropped; "pratt": kept for ranking, dropped from the sums; "zsplit": split between signs).
+- `seed_permutation_test(first, second)`: two conditions, each trained with several seeds and
+  every run evaluated on the same episodes: an exact permutation test of the difference in
+  success rate with training runs as the exchangeable units (below), and Welch's t-test on the
+  per-run rates as the parametric check.
+
+Why runs are the units: two trainings of one recipe on the same data differ by more than the
+binomial noise of 100 episodes (training-seed variance), so tests that treat episodes as the
+units (McNemar, Fisher, a pooled Wilson interval) are too confident when a condition has more than
+one run: they answer "do these two networks differ", not "does the recipe differ". Under the null
+hypothesis that the condition does not matter, the runs' labels are exchangeable; permuting them
+over all C(m + n, m) assignments gives the exact null distribution of the rate difference. Because
+every run is evaluated on the same episode seeds, episode difficulty is common to all runs and
+cancels out of the permutation distribution, so the seed pairing of the episodes is used, not
+ignored. The price of exactness: with m = n = 3 runs the smallest attainable two-sided p is
+2 / C(6, 3) = 0.1; p < 0.05 needs at least four runs per condition (2 / 70 = 0.029).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import combinations
+from math import comb
 
 import numpy as np
 from scipy import stats as _stats
@@ -62,3 +79,54 @@ def wilcoxon_signed_rank(x: Sequence[float], y: Sequence[float], zero_method: st
     if d.size == 0 or np.all(d == 0):
         return None
     return float(_stats.wilcoxon(x, y, zero_method=zero_method, alternative="two-sided").pvalue)
+
+
+@dataclass(frozen=True)
+class SeedLevelTest:
+    """Two conditions over several training runs each (see the module docstring)."""
+
+    rates_first: tuple[float, ...]
+    """Success rate of each run of the first condition."""
+    rates_second: tuple[float, ...]
+    pooled_first: float
+    """Successes over episodes, all runs of the condition pooled."""
+    pooled_second: float
+    delta: float
+    """pooled_second - pooled_first."""
+    permutation_p: float
+    """Exact two-sided p of the run-label permutation test."""
+    permutations: int
+    min_attainable_p: float
+    """The smallest p these numbers of runs can give: 2 / permutations for groups of equal size
+    (the swapped labelling is as extreme as the observed one), else 1 / permutations."""
+    welch_p: float | None
+    """Welch's t-test on the per-run rates (None when both groups have zero spread or one run)."""
+
+
+def seed_permutation_test(first: Sequence[Sequence[bool]], second: Sequence[Sequence[bool]]) -> SeedLevelTest:
+    """Runs x episodes outcomes of two conditions (every run on the same episodes, in the same
+    order) -> `SeedLevelTest`. The statistic is the difference in pooled success rate; with equal
+    episodes per run it equals the difference of the mean per-run rates."""
+    a, b = np.asarray(first, bool), np.asarray(second, bool)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise ValueError(f"outcomes must be (runs, episodes) with the same episodes, got {a.shape} and {b.shape}")
+    if len(a) == 0 or len(b) == 0:
+        raise ValueError("each condition needs at least one run")
+    rates = np.concatenate([a.mean(1), b.mean(1)])
+    m, total = len(a), len(rates)
+    observed = rates[m:].mean() - rates[:m].mean()
+    count, n_perm = 0, comb(total, m)
+    for chosen in combinations(range(total), m):
+        mask = np.zeros(total, bool)
+        mask[list(chosen)] = True
+        stat = rates[~mask].mean() - rates[mask].mean()
+        count += abs(stat) >= abs(observed) - 1e-12
+    welch = None
+    if len(a) > 1 and len(b) > 1 and (np.ptp(a.mean(1)) > 0 or np.ptp(b.mean(1)) > 0):
+        welch = float(_stats.ttest_ind(b.mean(1), a.mean(1), equal_var=False).pvalue)
+    extreme = 2 if 2 * m == total else 1  # with equal groups the swapped labelling is always as extreme
+    return SeedLevelTest(
+        rates_first=tuple(float(r) for r in a.mean(1)), rates_second=tuple(float(r) for r in b.mean(1)),
+        pooled_first=float(a.mean()), pooled_second=float(b.mean()), delta=float(b.mean() - a.mean()),
+        permutation_p=count / n_perm, permutations=n_perm, min_attainable_p=min(1.0, extreme / n_perm), welch_p=welch,
+    )  # fmt: skip

@@ -8,7 +8,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from vihateleop_envs.stats import fisher_exact, mcnemar_exact
+from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilson_interval
 
 MODALITY_LABEL = {"vision": "Vision", "visual_tactile": "Visual-Tactile"}
 
@@ -42,6 +42,64 @@ def compare(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
         "concordant": {"both": paired.both, "neither": paired.neither},
         "fisher_exact_p": fisher_exact(sa["successes"], sa["episodes"], sb["successes"], sb["episodes"]),
     }
+
+
+def compare_seeds(first: list[dict[str, Any]], second: list[dict[str, Any]]) -> dict[str, Any]:
+    """Two conditions with several training runs each, every run evaluated on the same seeds:
+    per-run rates, pooled rates, the run-level permutation test and Welch's t-test
+    (`vihateleop_envs.stats.seed_permutation_test`), and the seed spread beside the difference."""
+    from vihateleop_envs.stats import seed_permutation_test
+
+    seeds = [e["seed"] for e in first[0]["episodes_detail"]]
+    for report in first + second:
+        if [e["seed"] for e in report["episodes_detail"]] != seeds:
+            raise ValueError(f"{report['run']} was evaluated on other episode seeds; runs can only be compared on the same seeds")
+    outcomes = [[[e["success"] for e in r["episodes_detail"]] for r in group] for group in (first, second)]
+    test = seed_permutation_test(*outcomes)
+    n = len(seeds)
+
+    def pooled(group, rate):
+        k = round(rate * n * len(group))
+        low, high = wilson_interval(k, n * len(group))
+        return {"successes": k, "episodes": n * len(group), "success_rate": rate, "wilson_95_episodes_only": [low, high]}
+
+    spreads = [max(r) - min(r) for r in (test.rates_first, test.rates_second)]
+    return {
+        "runs": [[r["run"] for r in first], [r["run"] for r in second]],
+        "rates": [list(test.rates_first), list(test.rates_second)],
+        "pooled": [pooled(first, test.pooled_first), pooled(second, test.pooled_second)],
+        "delta_success_rate": test.delta,
+        "permutation_p": test.permutation_p, "permutations": test.permutations, "min_attainable_p": test.min_attainable_p,
+        "welch_p": test.welch_p,
+        "seed_spread": spreads,
+        "paired_single_runs": [compare(a, b) for a, b in zip(first, second)],
+    }  # fmt: skip
+
+
+def markdown_seed_table(task: str, labels: list[str], result: dict[str, Any]) -> str:
+    """A table V row over training seeds, the per-run rates, and what the test can and cannot say."""
+
+    def cell(p: dict[str, Any], rates: list[float]) -> str:
+        per_run = ", ".join(f"{100 * r:.0f}" for r in rates)
+        return f"{100 * p['success_rate']:.1f}% ({p['successes']}/{p['episodes']}; runs {per_run})"
+
+    welch = "n/a" if result["welch_p"] is None else f"{result['welch_p']:.3g}"
+    lines = [
+        f"| Task | {labels[0]} | {labels[1]} | Δ | permutation p (runs, exact) | Welch p (run rates) |",
+        "| --- | --- | --- | --- | --- | --- |",
+        f"| {task} | {cell(result['pooled'][0], result['rates'][0])} | {cell(result['pooled'][1], result['rates'][1])} | "
+        f"{100 * result['delta_success_rate']:+.1f} pts | {result['permutation_p']:.3g} (min {result['min_attainable_p']:.3g}) | {welch} |",
+        "",
+        f"Each condition: {len(result['rates'][0])} and {len(result['rates'][1])} training seeds, every run on the same "
+        f"{result['pooled'][0]['episodes'] // len(result['rates'][0])} episode seeds. Pooled = successes over all episodes of all runs.",
+        f"Seed spread (best minus worst run): {100 * result['seed_spread'][0]:.0f} and {100 * result['seed_spread'][1]:.0f} pts, "
+        f"against a difference of {100 * result['delta_success_rate']:+.1f} pts.",
+        "The permutation test treats training runs as the units (labels permuted over all assignments; the shared episode",
+        "seeds cancel episode difficulty); its smallest attainable p is given beside it. Welch's t-test on the per-run rates",
+        "is the parametric check. Per-seed pairs (McNemar, exact): "
+        + ", ".join(f"{t['mcnemar_exact_p']:.3g}" for t in result["paired_single_runs"]) + ".",
+    ]
+    return "\n".join(lines) + "\n"
 
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:
@@ -97,6 +155,29 @@ def bar_chart(path: Path, rows: list[dict[str, Any]]) -> Path:
     ax.set_ylabel("success rate [%] (95% Wilson)")
     ax.set_ylim(0, 100)
     ax.legend(frameon=False)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def seed_bar_chart(path: Path, task: str, labels: list[str], result: dict[str, Any]) -> Path:
+    """Pooled success per condition as bars, each training run as a dot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(3.6, 3.6))
+    for j, colour in enumerate(("#8c9bb5", "#d9603b")):
+        ax.bar(j, 100 * result["pooled"][j]["success_rate"], 0.6, color=colour, label=labels[j])
+        rates = [100 * r for r in result["rates"][j]]
+        ax.scatter([j + 0.12 * (k - (len(rates) - 1) / 2) for k in range(len(rates))], rates, color="black", s=14, zorder=3)
+    ax.set_xticks([0, 1], labels)
+    ax.set_ylabel("success rate [%] (bars pooled, dots runs)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"{task}: p = {result['permutation_p']:.2g} (runs permuted)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -15,7 +16,7 @@ import evaluate as evaluate_cli
 import vihateleop_envs
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
-from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilcoxon_signed_rank, wilson_interval
+from vihateleop_envs.stats import fisher_exact, mcnemar_exact, seed_permutation_test, wilcoxon_signed_rank, wilson_interval
 from vihateleop_policy.rollout import run_episodes, summarise
 from vihateleop_policy.training import Trainer, TrainConfig
 
@@ -83,6 +84,35 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     assert json.loads((out / "comparison.json").read_text())["first"] == comparison["first"]
     argv[argv.index("--seed") + 1] = "2000"
     assert evaluate_cli.main(argv) == 0 and len(calls) == 4
+
+
+def test_compare_over_training_seeds_treats_runs_as_the_units(runs, tmp_path, monkeypatch):
+    import vihateleop_policy.rollout as rollout
+
+    original = rollout.run_episodes
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: original(*a, **kw, max_steps=15, progress=False))
+    data = runs["vision"].parent / "data"
+    seeded = {}
+    for modality in ("vision", "visual_tactile"):
+        seeded[modality] = [str(runs[modality])]
+        run = tmp_path / f"{modality}_seed1"
+        Trainer(data, run, modality, TINY, TrainConfig(steps=4, batch_size=8, checkpoint_every=4, seed=1), "cpu").run(progress=False)
+        seeded[modality].append(str(run))
+    out = tmp_path / "seeds"
+    argv = ["--compare", ",".join(seeded["vision"]), ",".join(seeded["visual_tactile"]), "--episodes", "2", "--seed", "1000",
+            "--workers", "1", "--out", str(out)]  # fmt: skip
+    assert evaluate_cli.main(argv) == 0
+    result = json.loads((out / "comparison.json").read_text())
+    assert result["permutations"] == math.comb(4, 2) and len(result["rates"][0]) == len(result["rates"][1]) == 2
+    per_run = [[json.loads((out / f"{Path(r).name}.json").read_text())["summary"]["success_rate"] for r in side]
+               for side in (seeded["vision"], seeded["visual_tactile"])]  # fmt: skip
+    assert result["rates"] == per_run
+    assert result["pooled"][0]["episodes"] == 4 and len(result["paired_single_runs"]) == 2
+    table = (out / "table.md").read_text()
+    assert "permutation p (runs, exact)" in table and "Seed spread" in table
+    assert (out / "success.png").stat().st_size > 1000
+    twin = ["--compare", f"{seeded['vision'][0]},{seeded['vision'][0]}", seeded["visual_tactile"][0], "--out", str(out)]
+    assert evaluate_cli.main(twin) == 2  # two reports would share one file name
 
 
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
@@ -164,3 +194,29 @@ def test_wilcoxon_handles_ties_and_zero_differences_as_stated():
     for method in ("wilcox", "pratt", "zsplit"):
         assert wilcoxon_signed_rank(x, y, method) == pytest.approx(sps.wilcoxon(x, y, zero_method=method).pvalue)
     assert wilcoxon_signed_rank([1, 2], [1, 2]) is None
+
+
+@pytest.mark.parametrize("runs_first, runs_second", [(3, 3), (4, 4), (2, 5)])
+def test_seed_permutation_test_matches_scipy_on_run_rates(runs_first, runs_second):
+    rng = np.random.default_rng(runs_first * 10 + runs_second)
+    first = rng.random((runs_first, 40)) < rng.uniform(0.1, 0.3, (runs_first, 1))
+    second = rng.random((runs_second, 40)) < rng.uniform(0.2, 0.6, (runs_second, 1))
+    test = seed_permutation_test(first, second)
+    rates_a, rates_b = first.mean(1), second.mean(1)
+    # two-sided as |difference| >= |observed| (SciPy's "two-sided" doubles the smaller tail instead)
+    reference = sps.permutation_test((rates_b, rates_a), lambda x, y: abs(np.mean(x) - np.mean(y)), permutation_type="independent",
+                                     alternative="greater", n_resamples=np.inf)  # fmt: skip
+    assert test.permutation_p == pytest.approx(reference.pvalue, abs=1e-12)
+    assert test.permutations == math.comb(runs_first + runs_second, runs_first)
+    assert test.delta == pytest.approx(second.mean() - first.mean()) == pytest.approx(rates_b.mean() - rates_a.mean())
+    assert test.welch_p == pytest.approx(sps.ttest_ind(rates_b, rates_a, equal_var=False).pvalue)
+
+
+def test_seed_permutation_test_limits_and_bad_input():
+    perfect_first, perfect_second = np.zeros((3, 10), bool), np.ones((3, 10), bool)
+    test = seed_permutation_test(perfect_first, perfect_second)
+    assert test.permutation_p == pytest.approx(0.1) == pytest.approx(test.min_attainable_p)  # 2 / C(6, 3): three runs cannot do better
+    assert seed_permutation_test(np.zeros((4, 10), bool), np.ones((4, 10), bool)).permutation_p == pytest.approx(2 / 70)
+    assert seed_permutation_test(perfect_first, perfect_first).permutation_p == 1.0
+    with pytest.raises(ValueError, match="same episodes"):
+        seed_permutation_test(np.zeros((3, 10), bool), np.zeros((3, 9), bool))
