@@ -34,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     budget.add_argument("--epochs", type=float, help="override the budget in passes over the dataset's frames (steps are derived)")
     budget.add_argument("--steps", type=int, help="override the budget in optimisation steps")
     parser.add_argument("--seed", type=int, help="override train.seed")
+    parser.add_argument("--holdout-episodes", type=int, help="override train.holdout_episodes: hold out the last K episodes, log their open-loop error")
     parser.add_argument("--action-lowpass-hz", type=float, help="override train.action_lowpass_hz: train on zero-phase low-passed action targets")
     parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -47,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
             train_overrides["epochs"] = args.epochs
         if args.seed is not None:
             train_overrides["seed"] = args.seed
+        if args.holdout_episodes is not None:
+            train_overrides["holdout_episodes"] = args.holdout_episodes
         if args.action_lowpass_hz is not None:
             train_overrides["action_lowpass_hz"] = args.action_lowpass_hz
         train = dataclasses.replace(TrainConfig(), **train_overrides)

@@ -140,20 +140,22 @@ class WindowDataset(torch.utils.data.Dataset):
 class RandomWindowSampler:
     """Endless shuffled mini-batches of windows, reproducible from a seed and resumable.
 
-    The order is a sequence of permutations of all frames drawn from `np.random.default_rng(seed)`;
-    `state()` / `load_state()` carry the position, so a resumed run sees the same batches.
+    The order is a sequence of permutations of all frames (or of `indices`, e.g. the frames of the
+    training episodes) drawn from `np.random.default_rng(seed)`; `state()` / `load_state()` carry
+    the position, so a resumed run sees the same batches.
     """
 
-    def __init__(self, dataset: WindowDataset, batch_size: int, seed: int = 0):
+    def __init__(self, dataset: WindowDataset, batch_size: int, seed: int = 0, indices: np.ndarray | None = None):
         self.dataset = dataset
         self.batch_size = batch_size
         self.seed = seed
+        self.indices = np.arange(len(dataset)) if indices is None else np.asarray(indices, dtype=np.int64)
         self._epoch = 0
         self._offset = 0
         self._order = self._permutation(0)
 
     def _permutation(self, epoch: int) -> np.ndarray:
-        return np.random.default_rng([self.seed, epoch]).permutation(len(self.dataset))
+        return self.indices[np.random.default_rng([self.seed, epoch]).permutation(len(self.indices))]
 
     def next_indices(self) -> np.ndarray:
         picked = []
@@ -168,9 +170,6 @@ class RandomWindowSampler:
                 self._offset = 0
                 self._order = self._permutation(self._epoch)
         return np.concatenate(picked)
-
-    def next_batch(self) -> dict[str, torch.Tensor]:
-        return self.dataset.batch(self.next_indices())
 
     def state(self) -> dict[str, int]:
         return {"seed": self.seed, "epoch": self._epoch, "offset": self._offset}

@@ -4,6 +4,8 @@ Run layout (`out/`):
 
     config.json                   the resolved run configuration (policy and training)
     loss.csv, loss.png            step, loss, learning rate, samples/s
+    validation.csv                with `holdout_episodes`: open-loop error on the held-out episodes
+                                  at every checkpoint (`validation.py`), also drawn in loss.png
     checkpoints/step_NNNNNN/      every `checkpoint_every` steps and at the end:
         pretrained_model/         EMA weights as a LeRobot policy (config.json,
                                   model.safetensors) + pre/post-processor pipelines
@@ -42,6 +44,7 @@ import torch
 
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
+from vihateleop_policy.validation import holdout_frames, open_loop_error
 
 logger = logging.getLogger("vihateleop.train")
 
@@ -67,6 +70,8 @@ class TrainConfig:
         checkpoint_every: steps between checkpoints (a killed run loses at most this many).
         log_every: steps between loss rows.
         seed: seeds the model initialisation, the window order and the diffusion noise.
+        holdout_episodes: the last k episodes of the dataset are not trained on; the open-loop
+            error of the EMA policy on every 10th of their frames is logged at each checkpoint.
         num_threads: torch CPU threads (1 on 2-core machines shared with simulation).
         action_lowpass_hz: train on action targets low-passed at this cutoff (zero-phase,
             `data.lowpass_actions`); None keeps the recorded targets. For teleoperated demos, whose
@@ -85,6 +90,7 @@ class TrainConfig:
     checkpoint_every: int = 500
     log_every: int = 20
     seed: int = 0
+    holdout_episodes: int = 0
     num_threads: int = 1
     action_lowpass_hz: float | None = None
 
@@ -226,8 +232,12 @@ class Trainer:
             except ValueError as exc:
                 raise TrainingError(f"train.{exc}") from exc
         self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
+        try:
+            self.train_frames, self.holdout = holdout_frames(self.dataset.arrays["episode_index"], self.train_cfg.holdout_episodes)
+        except ValueError as exc:
+            raise TrainingError(f"train.holdout_episodes: {exc}") from exc
         if self.train_cfg.epochs is not None:
-            steps = math.ceil(self.train_cfg.epochs * len(self.dataset) / self.train_cfg.batch_size)
+            steps = math.ceil(self.train_cfg.epochs * len(self.train_frames) / self.train_cfg.batch_size)
             self.train_cfg = replace(self.train_cfg, steps=steps)
         normalised = tuple(k for k in (STATE, ENV_STATE, "action") if k in inputs or k == "action")
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in normalised}
@@ -246,15 +256,16 @@ class Trainer:
         from diffusers.optimization import get_cosine_schedule_with_warmup
 
         self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
-        self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed)
+        self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed, indices=self.train_frames)
         self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1 + self.rank)
         self.step = 0
         self.history: list[dict[str, float]] = []
+        self.validation: list[dict[str, float]] = []
         from vihateleop_envs.demos.convert import dataset_provenance
 
         provenance = dataset_provenance(dataset_root)
         self.run_config = {
-            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "task": provenance.get("task"),
+            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames), "task": provenance.get("task"),
             "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
             "modality": modality, "device": self.device,
             "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
@@ -272,6 +283,7 @@ class Trainer:
             "generators": self._gather(self.generator.get_state()),
             "torch_rng": torch.get_rng_state(),
             "history": self.history,
+            "validation": self.validation,
             "run_config": self.run_config,
         }
 
@@ -345,6 +357,7 @@ class Trainer:
         self.generator.set_state(generators[self.rank])
         torch.set_rng_state(state["torch_rng"])
         self.history = state["history"]
+        self.validation = state.get("validation", [])
         self.step = state["step"]
         logger.info("resumed %s at step %d", self.out, self.step)
 
@@ -390,6 +403,8 @@ class Trainer:
                 bar.set_postfix(loss=f"{row['loss']:.4f}", samples_s=f"{row['samples_per_s']:.0f}")
                 window_start, window_steps, losses = time.perf_counter(), 0, []
             if self.step % tc.checkpoint_every == 0 or self.step == tc.steps:
+                if len(self.holdout) and self.rank == 0:
+                    self.validate()
                 self.save_checkpoint()
                 if self.rank == 0:
                     self._write_curves()
@@ -404,9 +419,27 @@ class Trainer:
         self._barrier()
         return self.out / "final"
 
+    def validate(self) -> dict[str, float]:
+        """Open-loop error of the EMA policy on the held-out frames (`validation.py`), logged."""
+        self.ema.eval()
+        row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, self.dataset.batch(self.holdout),
+                                                    seed=self.train_cfg.seed)  # fmt: skip
+        self.validation.append(row)
+        groups = [k[: -len("_mrad")] for k in row if k.endswith("_mrad") and not k.endswith("hold_still_mrad")]
+        logger.info("step %d: held-out open-loop error %s", self.step,
+                    ", ".join(f"{g} {row[f'{g}_mrad']:.2f} mrad (holding still {row[f'{g}_hold_still_mrad']:.2f})" for g in groups))  # fmt: skip
+        return row
+
     def _write_curves(self) -> None:
         if not self.history:
             return
+        if self.validation:
+            tmp = self.out / ".validation.csv.tmp"
+            with open(tmp, "w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=list(self.validation[0]))
+                writer.writeheader()
+                writer.writerows(self.validation)
+            os.replace(tmp, self.out / "validation.csv")
         tmp = self.out / ".loss.csv.tmp"
         with open(tmp, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(self.history[0]))
@@ -419,9 +452,18 @@ class Trainer:
         import matplotlib.pyplot as plt
 
         steps = [r["step"] for r in self.history]
-        fig, ax = plt.subplots(figsize=(6, 3.5))
+        fig, axes = plt.subplots(1, 2 if self.validation else 1, figsize=(11 if self.validation else 6, 3.5), squeeze=False)
+        ax = axes[0, 0]
         ax.plot(steps, [r["loss"] for r in self.history])
         ax.set(xlabel="step", ylabel="diffusion loss (MSE)", yscale="log", title=f"{self.policy_cfg.modality} policy")
+        if self.validation:
+            right = axes[0, 1]
+            groups = [k[: -len("_mrad")] for k in self.validation[0] if k.endswith("_mrad") and not k.endswith("hold_still_mrad")]
+            for key, colour in zip(groups, ("C0", "C1", "C2")):
+                right.plot([r["step"] for r in self.validation], [r[f"{key}_mrad"] for r in self.validation], "o-", color=colour, label=key)
+                right.axhline(self.validation[-1][f"{key}_hold_still_mrad"], color=colour, ls=":", lw=1)
+            right.set(xlabel="step", ylabel="held-out open-loop error (mrad)", title="dotted: holding still")
+            right.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(self.out / ".loss.png.tmp.png", dpi=110)
         plt.close(fig)

@@ -1,4 +1,4 @@
-"""Per-pad contact features, the contact branch of the visual-tactile policy, the normalisation floor."""
+"""Recipe tools: per-pad contact features and the contact branch, the normalisation floor, epoch budgets, held-out validation."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_PO
 from vihateleop_policy.encoder import contact_features
 from vihateleop_policy.processor_vitac import floor_min_max
 from vihateleop_policy.training import Trainer, TrainConfig
+from vihateleop_policy.validation import open_loop_error
 
 LO, HI = torch.tensor([0.0, -0.5, 0.0]), torch.tensor([1.0, 0.5, 1.0])
 
@@ -140,3 +141,26 @@ def test_an_epoch_budget_derives_the_steps(tiny_dataset, tmp_path):
     assert trainer.run_config["train"]["epochs"] == 2.5 and trainer.run_config["dataset_frames"] == frames
     with pytest.raises(ValueError, match="epochs must be > 0"):
         dataclasses.replace(train, epochs=0)
+
+
+def test_held_out_episodes_are_never_trained_on_and_their_open_loop_error_is_logged(tiny_dataset, tmp_path):
+    train = TrainConfig(steps=400, batch_size=16, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=200, log_every=50,
+                        holdout_episodes=1)  # fmt: skip
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, train, "cpu")
+    episode = trainer.dataset.arrays["episode_index"]
+    assert set(episode[trainer.train_frames]) == {0, 1, 2} and set(episode[trainer.holdout]) == {3}
+    seen = np.concatenate([trainer.sampler.next_indices() for _ in range(20)])
+    assert not np.isin(seen, np.flatnonzero(episode == 3)).any()
+    trainer.sampler.load_state({"seed": 0, "epoch": 0, "offset": 0})
+    trainer.run(progress=False)
+    rows = trainer.validation
+    assert [r["step"] for r in rows] == [200, 400] and all(np.isfinite(r["joints_mrad"]) for r in rows)
+    assert rows[-1] | {"step": 0} == trainer.validate() | {"step": 0}  # deterministic noise: the same figure again
+    # the same measurement on frames it trained on: far better than holding still
+    seen_frames = trainer.dataset.batch(trainer.train_frames[::5])
+    fit = open_loop_error(trainer.ema, trainer.preprocessor, trainer.postprocessor, seen_frames)
+    assert fit["joints_mrad"] < 0.3 * fit["joints_hold_still_mrad"], fit
+    lines = (tmp_path / "run" / "validation.csv").read_text().splitlines()
+    assert lines[0].startswith("step,") and len(lines) == 3
+    with pytest.raises(ValueError, match="cannot hold out 4 of 4 episodes"):
+        Trainer(tiny_dataset, tmp_path / "bad", "vision", TINY_POLICY, dataclasses.replace(train, holdout_episodes=4), "cpu")

@@ -1,0 +1,69 @@
+"""Open-loop error on held-out demonstrations: a cheap, deterministic check of what a policy learnt.
+
+For held-out frames t, the policy samples an action chunk from the observations the demonstrator
+had, and the executed part of it (the `n_action_steps` targets from t on) is compared with what the
+demonstrator sent next. Reported per arm and hand joint group as the mean absolute error in mrad,
+over the targets that lie inside their episode. A low error is necessary for closed-loop success,
+not sufficient (compounding errors and the states a policy visits on its own are not measured).
+
+Holding still (predicting the current joint positions for every target) is the baseline printed
+beside it: an error near that one means the policy has learnt little.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from vihateleop_policy.configuration_vitac import ACTION, STATE
+
+ARM_JOINTS = 7
+JOINTS_PER_ARM = 23
+
+
+def joint_groups(action_dim: int) -> dict[str, np.ndarray]:
+    """Column indices of the arm and hand joints (right arm first, 23 per arm); actions of another
+    size (not an FR3 + LEAP robot) form one group, "joints"."""
+    if action_dim % JOINTS_PER_ARM:
+        return {"joints": np.arange(action_dim)}
+    arms = action_dim // JOINTS_PER_ARM
+    arm = np.concatenate([np.arange(a * JOINTS_PER_ARM, a * JOINTS_PER_ARM + ARM_JOINTS) for a in range(arms)])
+    hand = np.setdiff1d(np.arange(action_dim), arm)
+    return {"arm": arm, "hand": hand}
+
+
+def holdout_frames(episode_index: np.ndarray, episodes: int, every: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """(training frames, validation frames): the last `episodes` episodes held out, every
+    `every`-th of their frames used for validation."""
+    ids = np.unique(episode_index)
+    if not 0 <= episodes < len(ids):
+        raise ValueError(f"cannot hold out {episodes} of {len(ids)} episodes (at least one must stay for training)")
+    held = np.isin(episode_index, ids[len(ids) - episodes :]) if episodes else np.zeros(len(episode_index), bool)
+    return np.flatnonzero(~held), np.flatnonzero(held)[::every]
+
+
+@torch.no_grad()
+def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.Tensor], seed: int = 0) -> dict[str, Any]:
+    """Mean absolute error (mrad) per joint group of the executed chunk, and of holding still.
+
+    `batch` holds raw (unnormalised) windows as `WindowDataset.batch` returns them; the sampling
+    noise comes from a generator seeded with `seed`, so the figure is reproducible.
+    """
+    config = policy.config
+    inputs = {k: v for k, v in batch.items() if k in config.input_features}
+    noise = torch.randn((len(batch[ACTION]), config.horizon, config.output_features[ACTION].shape[0]),
+                        generator=torch.Generator().manual_seed(seed))  # fmt: skip
+    chunk = postprocessor(policy.model.generate_actions(preprocessor(inputs), noise.to(policy.config.device)))
+    start = config.n_obs_steps - 1
+    wanted = batch[ACTION][:, start : start + config.n_action_steps].numpy()
+    valid = ~batch[f"{ACTION}_is_pad"][:, start : start + config.n_action_steps].numpy()
+    current = batch[STATE][:, -1:].numpy()
+    out: dict[str, Any] = {"frames": int(len(wanted))}
+    for name, columns in joint_groups(wanted.shape[-1]).items():
+        err = np.abs(chunk.cpu().numpy()[..., columns] - wanted[..., columns])[valid]
+        still = np.abs(np.broadcast_to(current[..., columns], wanted[..., columns].shape) - wanted[..., columns])[valid]
+        out[f"{name}_mrad"] = float(err.mean() * 1e3)
+        out[f"{name}_hold_still_mrad"] = float(still.mean() * 1e3)
+    return out
