@@ -52,9 +52,10 @@ def checkpoint_sha1(checkpoint: Path) -> str:
     return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
 
 
-def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int) -> dict[str, Any] | None:
+def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int,
+                    inference_steps: int | None = None) -> dict[str, Any] | None:  # fmt: skip
     """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with as
-    many workers (the batch size changes float rounding, `rollout.py`), else None."""
+    many workers (the batch size changes float rounding, `rollout.py`) and DDIM steps, else None."""
     if not path.is_file():
         return None
     try:
@@ -64,11 +65,12 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     checkpoint, config = resolve(run)
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
             and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
-            and report.get("workers") == workers)  # fmt: skip
+            and report.get("workers") == workers and report.get("inference_steps") == inference_steps)  # fmt: skip
     return report if same else None
 
 
-def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None) -> dict[str, Any]:
+def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
+             inference_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
     task = task or config.get("task")
     if not task:
@@ -78,7 +80,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
     if overlap:
         raise ValueError(f"evaluation seeds {overlap[:5]}... were used to collect {run}'s demonstrations; choose another --seed")
     started = time.perf_counter()
-    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir)
+    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps)
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
@@ -91,6 +93,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
         "wall_time_s": round(time.perf_counter() - started, 1),
         "episodes_per_minute": round(60 * episodes / (time.perf_counter() - started), 2),
         "workers": workers,
+        "inference_steps": inference_steps,
         "machine": machine(),
         "created_utc": timestamp(),
         "command": " ".join(sys.argv),
@@ -100,11 +103,12 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
 def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
-    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers)
+    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps)
     if previous is not None:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
-    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None)
+    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
+                      args.inference_steps)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -146,13 +150,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i")
     parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
+    parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:
         if args.policy:
             out = Path(args.out)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
-                              out.with_suffix("") / "videos" if args.videos else None)  # fmt: skip
+                              out.with_suffix("") / "videos" if args.videos else None, args.inference_steps)  # fmt: skip
             write_json(out, report)
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0

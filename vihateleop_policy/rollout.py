@@ -51,9 +51,13 @@ class EpisodeResult:
 
 
 class PolicyRunner:
-    """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations."""
+    """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations.
 
-    def __init__(self, checkpoint: str | Path, batch_size: int, device: str = "cpu", freeze: bool = True):
+    `inference_steps` overrides the checkpoint's DDIM steps (the noise schedule it was trained
+    with stays; DDIM can skip through it with any number of steps)."""
+
+    def __init__(self, checkpoint: str | Path, batch_size: int, device: str = "cpu", freeze: bool = True,
+                 inference_steps: int | None = None):  # fmt: skip
         import vihateleop_policy  # noqa: F401  (registers the policy type and its processor step)
         from lerobot.policies.factory import make_pre_post_processors
 
@@ -63,6 +67,10 @@ class PolicyRunner:
         if not (self.checkpoint / "model.safetensors").is_file():
             raise FileNotFoundError(f"{self.checkpoint} is not a policy checkpoint (no model.safetensors)")
         self.policy = ViTacDiffusionPolicy.from_pretrained(self.checkpoint)
+        if inference_steps is not None:
+            if not 1 <= inference_steps <= self.policy.config.num_train_timesteps:
+                raise ValueError(f"inference_steps must lie in [1, {self.policy.config.num_train_timesteps}], got {inference_steps}")
+            self.policy.config.num_inference_steps = int(inference_steps)
         self.policy.config.device = device
         self.policy.to(device)
         self.pre, self.post = make_pre_post_processors(
@@ -128,10 +136,12 @@ def run_episodes(
     video_dir: str | Path | None = None,
     progress: bool = True,
     max_steps: int | None = None,
+    inference_steps: int | None = None,
 ) -> list[EpisodeResult]:
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
-    `max_steps` shortens the task's time limit (for quick checks; reports use the task's own).
+    `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
+    `inference_steps` overrides the checkpoint's DDIM steps (`PolicyRunner`).
     """
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
@@ -140,7 +150,7 @@ def run_episodes(
     import vihateleop_envs
 
     torch.set_num_threads(1)
-    runner = PolicyRunner(checkpoint, workers)
+    runner = PolicyRunner(checkpoint, workers, inference_steps=inference_steps)
     env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
     if max_steps is not None:
         env_kwargs["max_episode_steps"] = max_steps
