@@ -104,7 +104,9 @@ class TrainConfig:
             raise TrainingError(f"train.ema_decay must lie in [0, 1), got {self.ema_decay}")
 
 
-POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - {
+OPTIMISER_KEYS = {f.name for f in fields(ViTacDiffusionConfig) if f.name.startswith(("optimizer_", "scheduler_"))}
+"""The policy config's optimiser presets (read by LeRobot's tools): set from `TrainConfig`, never on their own."""
+POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - OPTIMISER_KEYS - {
     "input_features", "output_features", "device", "modality", "push_to_hub", "repo_id", "pretrained_path",
 }  # fmt: skip
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
@@ -215,10 +217,13 @@ class Trainer:
             raise TrainingError(str(exc.args[0])) from exc
         if "observation.tactile" in meta.features and "tactile_grid" not in overrides:
             overrides["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
+        tc = self.train_cfg
+        optimiser = {"optimizer_lr": tc.lr, "optimizer_betas": tuple(tc.betas), "optimizer_weight_decay": tc.weight_decay,
+                     "optimizer_grad_clip_norm": tc.grad_clip_norm, "scheduler_warmup_steps": tc.warmup_steps}  # fmt: skip
         try:
             self.policy_cfg = ViTacDiffusionConfig(
                 modality=modality, input_features=inputs, output_features=outputs, device=self.device, push_to_hub=False,
-                **overrides,
+                **overrides, **optimiser,
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise TrainingError(f"bad policy settings: {exc}") from exc

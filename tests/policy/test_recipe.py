@@ -139,6 +139,8 @@ def test_an_epoch_budget_derives_the_steps(tiny_dataset, tmp_path):
     frames = len(trainer.dataset)
     assert frames == 80 and trainer.train_cfg.steps == int(np.ceil(2.5 * frames / 7))
     assert trainer.run_config["train"]["epochs"] == 2.5 and trainer.run_config["dataset_frames"] == frames
+    # one source of optimiser settings: the policy config (what LeRobot's tools read) says what trained it
+    assert (trainer.policy_cfg.optimizer_lr, trainer.policy_cfg.scheduler_warmup_steps) == (train.lr, train.warmup_steps)
     with pytest.raises(ValueError, match="epochs must be > 0"):
         dataclasses.replace(train, epochs=0)
 
