@@ -203,3 +203,37 @@ def test_cli_convert_and_check(raw, tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["repo_id"] == "local/chip_cli"
     assert convert_mod.main(["--check", str(tmp_path / "cli")]) == 0
     assert convert_mod.main([str(tmp_path / "nothing"), str(tmp_path / "x")]) == 2
+
+
+def _tree(root):
+    return sorted((str(p.relative_to(root)), p.stat().st_size) for p in root.rglob("*") if p.is_file())
+
+
+def test_overwrite_never_deletes_the_input_or_anything_the_converter_did_not_write(raw, tmp_path, capsys):
+    work = tmp_path / "work"
+    shutil.copytree(raw, work / "raw")
+    (work / "notes.txt").write_text("mine")
+    unrelated = work / "unrelated"
+    unrelated.mkdir()
+    (unrelated / "thesis.tex").write_text("do not delete")
+    (work / "link").symlink_to(work / "raw", target_is_directory=True)
+    before = _tree(work)
+    cases = {
+        "raw": "overlaps the input",  # the input itself
+        ".": "overlaps the input",  # a folder holding the input
+        "raw/sub": "overlaps the input",  # a folder inside the input
+        "link": "overlaps the input",  # the input by another name
+        "unrelated": "not a LeRobot dataset written by this tool",
+        "notes.txt": "not a folder",
+    }
+    for out, message in cases.items():
+        target = work / out
+        assert convert_mod.main([str(work / "raw"), str(target), "--overwrite"]) == 2, out
+        assert message in capsys.readouterr().err, out
+    assert _tree(work) == before  # nothing touched
+    convert(work / "raw", work / "data", progress=False)
+    (work / "data.lnk").symlink_to(work / "data", target_is_directory=True)
+    assert convert_mod.main([str(work / "raw"), str(work / "data.lnk"), "--overwrite"]) == 2
+    assert "symbolic link" in capsys.readouterr().err
+    assert convert_mod.main([str(work / "raw"), str(work / "data"), "--overwrite", "--only-success"]) == 0  # its own output: replaced
+    assert check(work / "data")["episodes"] == 2

@@ -45,6 +45,7 @@ import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, Episode, list_episodes, read_episode
 from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.files import UnsafeOutputError, check_output
 from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS
 
 logger = logging.getLogger("vihateleop.convert")
@@ -187,8 +188,10 @@ def convert(
     paths = list_episodes(raw_dir)
     if not paths:
         raise ConversionError(f"no episode files (episode_NNNNNN.npz) in {raw_dir}")
-    if out_dir.exists() and not overwrite:
-        raise ConversionError(f"{out_dir} exists; pass --overwrite to replace it")
+    try:  # --overwrite replaces only a dataset this converter wrote, never the raw folder or around it
+        check_output(out_dir, [raw_dir], replace=overwrite, is_own=lambda p: bool(dataset_provenance(p)), what="LeRobot dataset")
+    except UnsafeOutputError as exc:
+        raise ConversionError(str(exc)) from exc
     kept, _, counts = _load(paths, skip_bad, only_success)
     if not kept:
         raise ConversionError(f"no episodes left to convert in {raw_dir} ({counts})")
@@ -245,7 +248,10 @@ def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[
 def dataset_provenance(root: Path | str) -> dict[str, Any]:
     """What `_write_provenance` recorded for a converted dataset ({} for other datasets)."""
     path = Path(root) / "meta" / "vihateleop_source.json"
-    return json.loads(path.read_text()) if path.is_file() else {}
+    try:
+        return json.loads(path.read_text()) if path.is_file() else {}
+    except json.JSONDecodeError:
+        return {}
 
 
 def check(root: Path | str) -> dict[str, Any]:
