@@ -5,12 +5,14 @@
 
 1. collect `--demos` demonstrations with the scripted expert (seeds 0..) into <out>/raw;
 2. convert them into a LeRobot dataset <out>/lerobot;
-3. train the cpu-small policy for `--steps` steps into <out>/run;
+3. train the policy for `--steps` steps into <out>/run_<modality>_<task>_<demos>demos_<steps>steps_<config>;
 4. evaluate its final checkpoint on `--eval-episodes` episodes (seeds 1000..) with 2 rendered,
-   writing <out>/eval.json and <out>/eval/videos/.
+   writing <run>/eval.json and <run>/eval/videos/.
 Each stage picks up what an earlier, interrupted run left (collection resumes, conversion
-replaces, training resumes from its last checkpoint). The defaults finish in a few minutes on
-2 CPU cores; the published-scale benchmark is `scripts/benchmark.sh`.
+replaces the dataset it wrote, training resumes from its last checkpoint). Runs with other
+settings get their own folder, so nothing a finished run made is deleted or overwritten. The
+defaults finish in a few minutes on 2 CPU cores; the published-scale benchmark is
+`scripts/benchmark.sh`.
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -34,6 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default="configs/policy/cpu-small.yaml")
     parser.add_argument("--out", type=Path, default=Path("outputs/pipeline"))
     args = parser.parse_args(argv)
+    for name in ("demos", "steps", "eval_episodes"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     import dataclasses
 
@@ -52,27 +56,25 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[3/4] training the {args.modality} policy for {args.steps} steps -> {out / 'run'}")
     policy_overrides, train_overrides = load_run_config(args.config)
     train = dataclasses.replace(TrainConfig(), **(train_overrides | {"steps": args.steps, "checkpoint_every": max(1, args.steps // 2)}))
-    run_dir = out / "run"
+    run_dir = out / f"run_{args.modality}_{args.task}_{args.demos}demos_{args.steps}steps_{Path(args.config).stem}"
     try:
         trainer = Trainer(out / "lerobot", run_dir, args.modality, policy_overrides, train)
         trainer.run(resume=(run_dir / "checkpoints" / "last").exists())
-    except TrainingError as err:  # an earlier run with other settings or data: train afresh
-        logging.getLogger("vihateleop.pipeline").warning("%s; training afresh", err)
-        shutil.rmtree(run_dir)
-        trainer = Trainer(out / "lerobot", run_dir, args.modality, policy_overrides, train)
-        trainer.run()
-    print(f"[4/4] evaluating {args.eval_episodes} episodes (seeds 1000..) -> {out / 'eval.json'}")
+    except TrainingError as err:
+        print(f"pipeline.py: {err}", file=sys.stderr)
+        return 2
+    print(f"[4/4] evaluating {args.eval_episodes} episodes (seeds 1000..) -> {run_dir / 'eval.json'}")
     code = evaluate_cli.main([
-        "--policy", str(out / "run"), "--episodes", str(args.eval_episodes), "--seed", "1000",
-        "--workers", "2", "--videos", "2", "--out", str(out / "eval.json"),
+        "--policy", str(run_dir), "--episodes", str(args.eval_episodes), "--seed", "1000",
+        "--workers", "2", "--videos", "2", "--out", str(run_dir / "eval.json"),
     ])  # fmt: skip
     if code:
         return code
-    report = json.loads((out / "eval.json").read_text())
-    videos = sorted((out / "eval" / "videos").glob("*.mp4"))
+    report = json.loads((run_dir / "eval.json").read_text())
+    videos = sorted((run_dir / "eval" / "videos").glob("*.mp4"))
     print(json.dumps({
-        "dataset": str(out / "lerobot"), "dataset_frames": dataset["frames"], "checkpoint": str(out / "run" / "final"),
-        "loss_curve": str(out / "run" / "loss.png"), "report": str(out / "eval.json"),
+        "dataset": str(out / "lerobot"), "dataset_frames": dataset["frames"], "checkpoint": str(run_dir / "final"),
+        "loss_curve": str(run_dir / "loss.png"), "report": str(run_dir / "eval.json"),
         "success_rate": report["summary"]["success_rate"], "videos": [str(v) for v in videos],
         "wall_time_min": round((time.perf_counter() - started) / 60, 1),
     }, indent=2))  # fmt: skip

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
@@ -112,6 +113,8 @@ POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - OPTIMISER_KEYS - 
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
 EXECUTION_KEYS = {"num_threads", "log_every", "checkpoint_every"}
 """Train settings that do not change what a run computes; a resumed run may use others."""
+BUDGET_KEYS = {"steps", "epochs"}
+"""A resumed run may be given a larger budget: it is extended (`Trainer.load_checkpoint`)."""
 
 
 def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -147,6 +150,18 @@ def _resolve_device(device: str) -> str:
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise TrainingError(f"device {device!r} requested but CUDA is not available")
     return device
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    """'key: old in the checkpoint, new now' for every leaf that differs between two nested dicts."""
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{key}.")
+        elif a != b and not (isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)) and list(a) == list(b)):
+            out.append(f"{prefix}{key}: {a!r} in the checkpoint, {b!r} now")
+    return out
 
 
 def _ema_update(ema: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
@@ -258,19 +273,18 @@ class Trainer:
             self.model = DistributedDataParallel(self.policy)
         tc = self.train_cfg
         self.optimizer = torch.optim.AdamW(self.policy.parameters(), lr=tc.lr, betas=tc.betas, weight_decay=tc.weight_decay)
-        from diffusers.optimization import get_cosine_schedule_with_warmup
-
         self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
         self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed, indices=self.train_frames)
         self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1 + self.rank)
         self.step = 0
         self.history: list[dict[str, float]] = []
         self.validation: list[dict[str, float]] = []
-        from vihateleop_envs.demos.convert import dataset_provenance
+        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
 
         provenance = dataset_provenance(dataset_root)
         self.run_config = {
-            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames), "task": provenance.get("task"),
+            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
+            "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),
             "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
             "modality": modality, "device": self.device,
             "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
@@ -328,26 +342,41 @@ class Trainer:
         self._barrier()
         return ckpt_root / name
 
+    def _readable_state(self, newest: str) -> tuple[Path, dict[str, Any]]:
+        """The newest checkpoint whose training state loads, starting at `newest`; an unreadable
+        one (truncated by a full disk, damaged) is reported and the one before it is tried."""
+        root = self.out / "checkpoints"
+        names = sorted((p.name for p in root.glob("step_*") if p.is_dir() and p.name <= newest), reverse=True)
+        for name in names:
+            path = root / name / "training_state.pt"
+            try:
+                state = torch.load(path, map_location=self.device, weights_only=False)
+            except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError... for damaged files
+                logger.warning("%s is unreadable (%s: %s); trying the checkpoint before it", path, type(exc).__name__, exc)
+                continue
+            if name != newest:
+                logger.warning("resuming from %s instead of the damaged %s", name, newest)
+            return path, state
+        raise TrainingError(f"no readable checkpoint in {root} (tried {', '.join(names) or 'none'})")
+
     def load_checkpoint(self) -> None:
         last = self.out / "checkpoints" / "last"
         if not last.is_file():
             raise TrainingError(f"nothing to resume in {self.out} (no checkpoints/last)")
-        path = self.out / "checkpoints" / last.read_text().strip() / "training_state.pt"
-        state = torch.load(path, map_location=self.device, weights_only=False)
+        path, state = self._readable_state(last.read_text().strip())
         saved = state["run_config"]
 
-        def results_affecting(config: dict) -> dict:  # how often to log or save, and threads, may change
-            train = {k: v for k, v in (config.get("train") or {}).items() if k not in EXECUTION_KEYS}
+        def results_affecting(config: dict) -> dict:  # how often to log or save, and threads, may change; the budget may grow
+            train = {k: v for k, v in (config.get("train") or {}).items() if k not in EXECUTION_KEYS | BUDGET_KEYS}
             return {"modality": config.get("modality"), "policy": config.get("policy"), "train": train}
 
-        old, new = results_affecting(saved), results_affecting(self.run_config)
-        changed = {k for k in old if old[k] != new[k]}
-        if saved.get("dataset") != self.run_config["dataset"]:
-            changed.add("dataset")
-        if saved.get("dataset_frames", self.run_config["dataset_frames"]) != self.run_config["dataset_frames"]:
-            changed.add("dataset_frames")
-        if changed:
-            raise TrainingError(f"checkpoint {path} was made with other settings ({sorted(changed)} differ); start a new run or use them")
+        differences = _differences(results_affecting(saved), results_affecting(self.run_config))
+        for key in ("dataset", "dataset_frames", "dataset_fingerprint"):
+            if key in saved and saved[key] != self.run_config[key]:
+                differences.append(f"{key}: {saved[key]} in the checkpoint, {self.run_config[key]} now")
+        if differences:
+            raise TrainingError(f"checkpoint {path} was made with other settings or data; start a new run (another --out) or use them: "
+                                + "; ".join(differences))  # fmt: skip
         try:
             self.policy.load_state_dict(state["model"])
             self.ema.load_state_dict(state["ema"])
@@ -364,6 +393,17 @@ class Trainer:
         self.history = state["history"]
         self.validation = state.get("validation", [])
         self.step = state["step"]
+        saved_steps = int(saved["train"]["steps"])
+        if self.train_cfg.steps < self.step:
+            raise TrainingError(f"checkpoint {path} is at step {self.step}, beyond the {self.train_cfg.steps} steps asked for")
+        self.run_config["extended_from"] = list(saved.get("extended_from", []))
+        if self.train_cfg.steps != saved_steps:
+            # The cosine schedule is re-stretched to the new total: from here on the learning rate is
+            # the new schedule's value at this step (a jump up when extending a finished run).
+            self.run_config["extended_from"].append(saved_steps)
+            self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, self.train_cfg.warmup_steps, self.train_cfg.steps,
+                                                             last_epoch=self.step - 1)  # fmt: skip
+            logger.info("extending %s from %d to %d steps (cosine schedule re-stretched)", self.out, saved_steps, self.train_cfg.steps)
         logger.info("resumed %s at step %d", self.out, self.step)
 
     # ------------------------------------------------------------------ loop

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -117,21 +118,39 @@ def test_resume_continues_bit_for_bit(tiny_dataset, tmp_path):
     config = dataclasses.replace(FAST, steps=6, checkpoint_every=3, log_every=1)
     straight = Trainer(tiny_dataset, tmp_path / "straight", "visual_tactile", TINY_POLICY, config, "cpu")
     straight.run(progress=False)
-    first = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, dataclasses.replace(config, steps=3), "cpu")
-    first.run(progress=False)
-    resumed = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, dataclasses.replace(config, steps=6), "cpu")
-    with pytest.raises(TrainingError, match="other settings"):
-        resumed.load_checkpoint()  # steps differ from the saved run config
-    resumed.run_config["train"]["steps"] = 3  # the same run, asked to go further
-    resumed.load_checkpoint()
-    resumed.run_config["train"]["steps"] = 6
-    resumed.train_cfg = config
-    while resumed.step < 6:
-        resumed.train_step()
+    interrupted = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, config, "cpu")
+    interrupted.out.mkdir(parents=True)
+    (interrupted.out / "config.json").write_text("{}")
+    for _ in range(3):  # killed after its first checkpoint
+        interrupted.train_step()
+    interrupted.save_checkpoint()
+    resumed = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY, config, "cpu")
+    resumed.run(resume=True, progress=False)
     for a, b in zip(straight.policy.state_dict().values(), resumed.policy.state_dict().values()):
         assert torch.equal(a, b)
     for a, b in zip(straight.ema.state_dict().values(), resumed.ema.state_dict().values()):
         assert torch.equal(a, b)
+    changed = Trainer(tiny_dataset, tmp_path / "split", "visual_tactile", TINY_POLICY | {"kernel_size": 5}, config, "cpu")
+    with pytest.raises(TrainingError, match=r"policy.kernel_size: 3 in the checkpoint, 5 now"):
+        changed.load_checkpoint()
+
+
+def test_a_finished_run_can_be_extended_and_never_shortened(tiny_dataset, tmp_path):
+    config = dataclasses.replace(FAST, steps=4, checkpoint_every=2, log_every=1)
+    Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu").run(progress=False)
+    longer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, dataclasses.replace(config, steps=8), "cpu")
+    longer.run(resume=True, progress=False)
+    assert longer.step == 8 and longer.run_config["extended_from"] == [4]
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["extended_from"] == [4] and saved["train"]["steps"] == 8
+    # the schedule is the 8-step one from step 4 on
+    reference = torch.optim.lr_scheduler.LambdaLR(torch.optim.SGD([torch.zeros(1)], lr=config.lr), longer.scheduler.lr_lambdas[0])
+    for _ in range(8):
+        reference.step()
+    assert longer.scheduler.get_last_lr()[0] == pytest.approx(reference.get_last_lr()[0])
+    shorter = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, dataclasses.replace(config, steps=6), "cpu")
+    with pytest.raises(TrainingError, match="at step 8, beyond the 6 steps"):
+        shorter.run(resume=True, progress=False)
 
 
 def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset, tmp_path):
@@ -175,3 +194,17 @@ def test_data_parallel_training_through_torchrun(tiny_dataset, tmp_path):
     assert len(state["generators"]) == 2 and state["step"] == 4
     loaded = ViTacDiffusionPolicy.from_pretrained(tmp_path / "ddp" / "final")
     assert loaded.config.modality == "visual_tactile"
+
+
+def test_a_truncated_checkpoint_falls_back_to_the_one_before(tiny_dataset, tmp_path, caplog):
+    config = dataclasses.replace(FAST, steps=4, checkpoint_every=2, log_every=1)
+    Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu").run(progress=False)
+    state = tmp_path / "run" / "checkpoints" / "step_000004" / "training_state.pt"
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])
+    resumed = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu")
+    with caplog.at_level("WARNING"):
+        resumed.load_checkpoint()
+    assert resumed.step == 2 and "step_000004/training_state.pt is unreadable" in caplog.text
+    (tmp_path / "run" / "checkpoints" / "step_000002" / "training_state.pt").write_bytes(b"")
+    with pytest.raises(TrainingError, match="no readable checkpoint"):
+        Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu").load_checkpoint()

@@ -254,6 +254,21 @@ def dataset_provenance(root: Path | str) -> dict[str, Any]:
         return {}
 
 
+def dataset_fingerprint(root: Path | str) -> str:
+    """SHA-1 over a LeRobot dataset's metadata files and the names and sizes of its data files:
+    changes whenever the dataset is converted again from other episodes (cheap: no data is read)."""
+    import hashlib
+
+    root = Path(root)
+    digest = hashlib.sha1()
+    for path in sorted(p for p in (root / "meta").rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    for path in sorted(p for p in (root / "data").rglob("*") if p.is_file()):
+        digest.update(f"{path.relative_to(root)}:{path.stat().st_size}".encode())
+    return digest.hexdigest()
+
+
 def check(root: Path | str) -> dict[str, Any]:
     """Validate an existing LeRobot dataset; returns {"ok": bool, "problems": [...], ...}."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
