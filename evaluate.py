@@ -41,7 +41,7 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     """(checkpoint folder, run config) of a run folder or of a checkpoint folder."""
     run = Path(run)
     checkpoint = run / "final" if (run / "final").is_dir() else run
-    config_path = run / "config.json"
+    config_path = run / "run.json" if (run / "run.json").is_file() else run / "config.json"  # run.json: an exported policy
     config = json.loads(config_path.read_text()) if config_path.is_file() else {}
     if not (checkpoint / "model.safetensors").is_file():
         raise FileNotFoundError(f"{run} holds no final checkpoint ({checkpoint}/model.safetensors)")

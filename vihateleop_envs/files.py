@@ -15,7 +15,7 @@ from pathlib import Path
 from vihateleop_envs.errors import ViHaTeleopError
 
 
-class UnsafeOutputError(ViHaTeleopError):
+class UnsafeOutputError(ViHaTeleopError, ValueError):
     """An output path would overwrite or delete something the tool did not write."""
 
 

@@ -115,6 +115,27 @@ def test_compare_over_training_seeds_treats_runs_as_the_units(runs, tmp_path, mo
     assert evaluate_cli.main(twin) == 2  # two reports would share one file name
 
 
+def test_an_exported_float16_policy_loads_acts_like_the_run_and_evaluates_on_its_own(runs, tmp_path):
+    import torch
+
+    from vihateleop_policy.export import export_policy
+    from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
+
+    dest = export_policy(runs["visual_tactile"], tmp_path / "policies" / "vt")
+    original = runs["visual_tactile"] / "final" / "model.safetensors"
+    assert (dest / "model.safetensors").stat().st_size < 0.6 * original.stat().st_size
+    a, b = ViTacDiffusionPolicy.from_pretrained(runs["visual_tactile"] / "final"), ViTacDiffusionPolicy.from_pretrained(dest)
+    for (name, p), q in zip(a.state_dict().items(), b.state_dict().values()):
+        assert q.dtype == p.dtype and torch.allclose(p, q, rtol=1e-3, atol=1e-4), name  # float16 rounding only
+    report = evaluate_cli.evaluate(dest, None, 1, 1000, 1, 0, None)  # the task and demo seeds come from run.json
+    assert report["task"] == "ChipGrasp" and report["modality"] == "visual_tactile"
+    with pytest.raises(ValueError, match="used to collect"):
+        evaluate_cli.evaluate(dest, None, 1, 0, 1, 0, None)
+    (tmp_path / "policies" / "mine").mkdir()
+    with pytest.raises(ValueError, match="not a policy export"):
+        export_policy(runs["visual_tactile"], tmp_path / "policies" / "mine")
+
+
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 
