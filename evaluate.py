@@ -53,7 +53,7 @@ def checkpoint_sha1(checkpoint: Path) -> str:
 
 
 def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int,
-                    inference_steps: int | None = None) -> dict[str, Any] | None:  # fmt: skip
+                    inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any] | None:  # fmt: skip
     """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with as
     many workers (the batch size changes float rounding, `rollout.py`) and DDIM steps, else None."""
     if not path.is_file():
@@ -65,12 +65,13 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     checkpoint, config = resolve(run)
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
             and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
-            and report.get("workers") == workers and report.get("inference_steps") == inference_steps)  # fmt: skip
+            and report.get("workers") == workers and report.get("inference_steps") == inference_steps
+            and report.get("action_steps") == action_steps)  # fmt: skip
     return report if same else None
 
 
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
-             inference_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+             inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
     task = task or config.get("task")
     if not task:
@@ -80,7 +81,8 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
     if overlap:
         raise ValueError(f"evaluation seeds {overlap[:5]}... were used to collect {run}'s demonstrations; choose another --seed")
     started = time.perf_counter()
-    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps)
+    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
+                           action_steps=action_steps)  # fmt: skip
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
@@ -94,6 +96,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
         "episodes_per_minute": round(60 * episodes / (time.perf_counter() - started), 2),
         "workers": workers,
         "inference_steps": inference_steps,
+        "action_steps": action_steps,
         "machine": machine(),
         "created_utc": timestamp(),
         "command": " ".join(sys.argv),
@@ -103,12 +106,13 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
 def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
-    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps)
+    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps,
+                               args.action_steps)  # fmt: skip
     if previous is not None:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
     report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
-                      args.inference_steps)  # fmt: skip
+                      args.inference_steps, args.action_steps)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -151,13 +155,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
+    parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:
         if args.policy:
             out = Path(args.out)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
-                              out.with_suffix("") / "videos" if args.videos else None, args.inference_steps)  # fmt: skip
+                              out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
+                              args.action_steps)  # fmt: skip
             write_json(out, report)
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0

@@ -54,10 +54,12 @@ class PolicyRunner:
     """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations.
 
     `inference_steps` overrides the checkpoint's DDIM steps (the noise schedule it was trained
-    with stays; DDIM can skip through it with any number of steps)."""
+    with stays; DDIM can skip through it with any number of steps); `action_steps` how many
+    actions of each sampled chunk are executed before the next is sampled (1 .. horizon -
+    n_obs_steps + 1; fewer react sooner, at more inference per second)."""
 
     def __init__(self, checkpoint: str | Path, batch_size: int, device: str = "cpu", freeze: bool = True,
-                 inference_steps: int | None = None):  # fmt: skip
+                 inference_steps: int | None = None, action_steps: int | None = None):  # fmt: skip
         import vihateleop_policy  # noqa: F401  (registers the policy type and its processor step)
         from lerobot.policies.factory import make_pre_post_processors
 
@@ -71,6 +73,12 @@ class PolicyRunner:
             if not 1 <= inference_steps <= self.policy.config.num_train_timesteps:
                 raise ValueError(f"inference_steps must lie in [1, {self.policy.config.num_train_timesteps}], got {inference_steps}")
             self.policy.config.num_inference_steps = int(inference_steps)
+        if action_steps is not None:
+            c = self.policy.config
+            if not 1 <= action_steps <= c.horizon - c.n_obs_steps + 1:
+                raise ValueError(f"action_steps must lie in [1, {c.horizon - c.n_obs_steps + 1}] for this policy, got {action_steps}")
+            c.n_action_steps = int(action_steps)
+            self.policy.reset()
         self.policy.config.device = device
         self.policy.to(device)
         self.pre, self.post = make_pre_post_processors(
@@ -137,11 +145,13 @@ def run_episodes(
     progress: bool = True,
     max_steps: int | None = None,
     inference_steps: int | None = None,
+    action_steps: int | None = None,
 ) -> list[EpisodeResult]:
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
     `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
-    `inference_steps` overrides the checkpoint's DDIM steps (`PolicyRunner`).
+    `inference_steps` and `action_steps` override the checkpoint's DDIM steps and executed
+    actions per chunk (`PolicyRunner`).
     """
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
@@ -150,7 +160,7 @@ def run_episodes(
     import vihateleop_envs
 
     torch.set_num_threads(1)
-    runner = PolicyRunner(checkpoint, workers, inference_steps=inference_steps)
+    runner = PolicyRunner(checkpoint, workers, inference_steps=inference_steps, action_steps=action_steps)
     env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
     if max_steps is not None:
         env_kwargs["max_episode_steps"] = max_steps

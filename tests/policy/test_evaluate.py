@@ -60,6 +60,26 @@ def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
     assert summary["mean_progress"] == {key: pytest.approx(np.mean([r.progress[key] for r in first])) for key in terms}
 
 
+def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
+    from vihateleop_policy.rollout import PolicyRunner
+
+    runner = PolicyRunner(runs["vision"] / "final", 1, inference_steps=2, action_steps=2)
+    assert runner.policy.config.num_inference_steps == 2 and runner.policy._queues["action"].maxlen == 2
+    with gym.make(vihateleop_envs.env_id("ChipGrasp")) as env:
+        obs, _ = env.reset(seed=1000)
+        batch = {k: np.asarray(v)[None] for k, v in obs.items()}
+        runner.reset([1000])
+        sampled = 0
+        for _ in range(6):
+            sampled += not runner.policy._queues["action"]
+            runner.act(batch)
+    assert sampled == 3  # a new chunk every second step
+    with pytest.raises(ValueError, match="action_steps must lie in"):
+        PolicyRunner(runs["vision"] / "final", 1, action_steps=99)
+    with pytest.raises(ValueError, match="inference_steps must lie in"):
+        PolicyRunner(runs["vision"] / "final", 1, inference_steps=0)
+
+
 def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     import vihateleop_policy.rollout as rollout
 
