@@ -12,6 +12,9 @@ POINT_CLOUD = "observation.point_cloud"
 TACTILE_POINTS = "observation.tactile_points"
 STATE = "observation.state"
 ENV_STATE = "observation.environment_state"
+SCENE_CLOUD = "observation.point_cloud.episode_start"
+"""The point cloud of the episode's first frame (`scene_context`): the data loader and the policy's
+queues provide it; it is not a dataset column."""
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -48,6 +51,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         tactile_encoding: "cloud", "contact" or "cloud+contact" (above).
         contact_feature_dim: width of the contact-feature MLP.
         contact_threshold_mm: a taxel deformed more than this counts towards the contact area.
+        scene_context: also condition on the episode's first point cloud (`SCENE_CLOUD`, through
+            the same point encoder): the scene as it was before the hand moved in, so static
+            targets (a hole, a basket) stay in view when the hand and the object cover them.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -85,6 +91,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         }
     )
 
+    scene_context: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -193,6 +200,12 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             P, H, W = self.tactile_grid
             if self.input_features[TACTILE_POINTS].shape[0] != P * H * W:
                 raise ValueError(f"{TACTILE_POINTS} has {self.input_features[TACTILE_POINTS].shape[0]} taxels, tactile_grid {self.tactile_grid} says {P * H * W}")
+
+    @property
+    def batch_keys(self) -> tuple[str, ...]:
+        """What a training batch must hold besides the action: the inputs and, with
+        `scene_context`, the episode's first cloud."""
+        return self.required_inputs + ((SCENE_CLOUD,) if self.scene_context else ())
 
     @property
     def observation_delta_indices(self) -> list[int]:

@@ -33,6 +33,8 @@ class WindowSpec:
     horizon: int = 16
     observation_keys: tuple[str, ...] = ("observation.state", "observation.point_cloud", "observation.tactile_points")
     action_key: str = "action"
+    episode_start_keys: tuple[str, ...] = ()
+    """Keys whose value at the first frame of the window's episode is added as `<key>.episode_start`."""
 
     def __post_init__(self) -> None:
         if self.n_obs_steps < 1 or self.horizon < self.n_obs_steps:
@@ -102,7 +104,7 @@ class WindowDataset(torch.utils.data.Dataset):
         missing = [k for k in spec.delta_indices() if k not in source.meta.features]
         if missing:
             raise KeyError(f"dataset {self.root} lacks {missing}; it has {sorted(source.meta.features)}")
-        keys = list(spec.delta_indices()) + ["episode_index", "frame_index", "index"]
+        keys = list(dict.fromkeys(list(spec.delta_indices()) + list(spec.episode_start_keys))) + ["episode_index", "frame_index", "index"]
         columns = source.hf_dataset.with_format("numpy", columns=keys)[:]
         self.arrays: dict[str, np.ndarray] = {k: np.ascontiguousarray(columns[k]) for k in keys}
         n = len(self.arrays["index"])
@@ -129,6 +131,8 @@ class WindowDataset(torch.utils.data.Dataset):
             query = idx[:, None] + deltas[None, :]
             out[key] = torch.from_numpy(self.arrays[key][np.clip(query, start, end - 1)])
             out[f"{key}_is_pad"] = torch.from_numpy((query < start) | (query >= end))
+        for key in self.spec.episode_start_keys:
+            out[f"{key}.episode_start"] = torch.from_numpy(self.arrays[key][self._start[idx]])
         for key in ("episode_index", "frame_index", "index"):
             out[key] = torch.from_numpy(self.arrays[key][idx])
         return out

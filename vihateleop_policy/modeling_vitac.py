@@ -21,7 +21,7 @@ from diffusers import DDIMScheduler, DDPMScheduler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
-from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
+from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, SCENE_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
 from vihateleop_policy.encoder import ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels
 from vihateleop_policy.unet import ConditionalUnet1D
 
@@ -40,7 +40,7 @@ class ViTacDiffusionModel(nn.Module):
         if config.uses_contact_features:
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim)
             step_dim += config.contact_feature_dim
-        cond_dim = config.n_obs_steps * step_dim
+        cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
         self.unet = ConditionalUnet1D(
             self.action_dim, cond_dim, config.down_dims, config.kernel_size, config.n_groups,
             config.diffusion_step_embed_dim, config.unet_blocks_per_level,
@@ -100,8 +100,12 @@ class ViTacDiffusionModel(nn.Module):
                 taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, c.contact_threshold_mm,
             )  # fmt: skip
             parts.append(self.contact_encoder(contacts))
-        features = torch.cat(parts, dim=-1)
-        return features.reshape(B, T * features.shape[-1])
+        features = torch.cat(parts, dim=-1).reshape(B, -1)
+        if c.scene_context:
+            scene = fuse_points(batch[SCENE_CLOUD][:, : c.num_visual_points], None, self.workspace_min, self.workspace_max,
+                                c.deformation_full_scale_mm)  # fmt: skip
+            features = torch.cat([features, self.point_encoder(scene)], dim=-1)
+        return features
 
     def compute_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         """DDPM: noise the action chunk at a random step k, regress the noise (or the chunk)."""
@@ -159,12 +163,16 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Clear the queues; call at every episode start."""
+        """Clear the queues (and the episode's first cloud); call at every episode start."""
         self._queues = {key: deque(maxlen=self.config.n_obs_steps) for key in self.observation_keys}
         self._queues[ACTION] = deque(maxlen=self.config.n_action_steps)
+        self._scene: Tensor | None = None
 
     def _stacked_observations(self) -> dict[str, Tensor]:
-        return {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
+        out = {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
+        if self.config.scene_context:
+            out[SCENE_CLOUD] = self._scene
+        return out
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
@@ -178,11 +186,14 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         """One action (B, A) for the current observation (B, ...) without a time axis.
 
         The first call of an episode fills the observation history with copies of the first
-        observation; a new chunk is sampled whenever the executed part of the last one is used up.
+        observation (and keeps its cloud as the scene context); a new chunk is sampled whenever the
+        executed part of the last one is used up.
         """
         missing = [k for k in self.observation_keys if k not in batch]
         if missing:
             raise KeyError(f"observation lacks {missing} (the {self.config.modality} policy needs {list(self.observation_keys)})")
+        if self._scene is None:
+            self._scene = batch[POINT_CLOUD]
         for key in self.observation_keys:
             queue = self._queues[key]
             if not queue:

@@ -131,7 +131,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
                          c.deformation_full_scale_mm)  # fmt: skip
     state = last[STATE] if not c.privileged_state else torch.cat([last[STATE], last[ENV_STATE]], dim=-1)
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
-           "condition": model.encode({k: v for k, v in batch.items() if not k.endswith("_is_pad")})}  # fmt: skip
+           "condition": model.encode(batch)}  # fmt: skip
     if c.uses_contact_features:
         raw = contact_features(taxels, c.tactile_grid, model.workspace_min, model.workspace_max, c.deformation_full_scale_mm,
                                c.contact_threshold_mm)  # fmt: skip
@@ -164,7 +164,8 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     if ENV_STATE not in recorded:
         raise ValueError(f"{dataset} has no {ENV_STATE}: collect it again to record the ground truth")
     keys = tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in recorded)
-    data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys))
+    data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
+                                             episode_start_keys=(POINT_CLOUD,) if c.scene_context else ()))  # fmt: skip
     episode = data.arrays["episode_index"]
     where, goal = privileged_layout(config["task"], body)
     env_state = data.arrays[ENV_STATE]
@@ -190,7 +191,7 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     for name, net in (("trained", policy), ("random", random_twin)):
         parts: dict[str, list[np.ndarray]] = {}
         for chunk in np.array_split(held, max(1, len(held) // 256)):
-            batch = {k: v for k, v in data.batch(chunk).items() if k in c.input_features}
+            batch = {k: v for k, v in data.batch(chunk).items() if k in c.batch_keys}
             for part, value in encoder_features(net, pre, batch).items():
                 parts.setdefault(part, []).append(value)
         feature_sets.update({f"{name}/{part}": np.concatenate(v) for part, v in parts.items()})

@@ -245,6 +245,7 @@ class Trainer:
         spec = WindowSpec(
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
             observation_keys=tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
+            episode_start_keys=(POINT_CLOUD,) if self.policy_cfg.scene_context else (),
         )  # fmt: skip
         if self.train_cfg.action_lowpass_hz is not None:
             try:

@@ -52,7 +52,7 @@ def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.
     noise comes from a generator seeded with `seed`, so the figure is reproducible.
     """
     config = policy.config
-    inputs = {k: v for k, v in batch.items() if k in config.input_features}
+    inputs = {k: v for k, v in batch.items() if k in config.batch_keys}
     noise = torch.randn((len(batch[ACTION]), config.horizon, config.output_features[ACTION].shape[0]),
                         generator=torch.Generator().manual_seed(seed))  # fmt: skip
     chunk = postprocessor(policy.model.generate_actions(preprocessor(inputs), noise.to(policy.config.device)))

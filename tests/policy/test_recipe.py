@@ -166,3 +166,31 @@ def test_held_out_episodes_are_never_trained_on_and_their_open_loop_error_is_log
     assert lines[0].startswith("step,") and len(lines) == 3
     with pytest.raises(ValueError, match="cannot hold out 4 of 4 episodes"):
         Trainer(tiny_dataset, tmp_path / "bad", "vision", TINY_POLICY, dataclasses.replace(train, holdout_episodes=4), "cpu")
+
+
+def test_scene_context_is_the_episode_start_cloud_in_training_and_in_the_queues(tiny_dataset, tmp_path):
+    from vihateleop_policy.configuration_vitac import SCENE_CLOUD
+
+    train = TrainConfig(steps=300, batch_size=16, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=300, log_every=50)
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY | {"scene_context": True}, train, "cpu")
+    batch = trainer.dataset.batch(np.array([5, 19, 23]))
+    frames = [list(tiny_frames(e)) for e in range(2)]
+    np.testing.assert_array_equal(batch[SCENE_CLOUD][1].numpy(), frames[0][0][POINT_CLOUD])  # frame 19 of episode 0
+    np.testing.assert_array_equal(batch[SCENE_CLOUD][2].numpy(), frames[1][0][POINT_CLOUD])  # frame 3 of episode 1
+    trainer.run(progress=False)
+    assert trainer.history[-1]["loss"] < 0.5 * trainer.history[0]["loss"]
+    policy = trainer.ema
+    policy.reset()
+    first = {k: torch.from_numpy(frames[0][0][k])[None] for k in (STATE, POINT_CLOUD)}
+    later = {k: torch.from_numpy(frames[0][7][k])[None] for k in (STATE, POINT_CLOUD)}
+    later[POINT_CLOUD] = later[POINT_CLOUD] + 0.05  # the scene changes after the first frame
+    policy.select_action(trainer.preprocessor(first))
+    policy.select_action(trainer.preprocessor(later))
+    torch.testing.assert_close(policy._stacked_observations()[SCENE_CLOUD], first[POINT_CLOUD])
+    # the scene input reaches the actions
+    window = {k: v for k, v in trainer.dataset.batch(np.array([7])).items() if k in policy.config.batch_keys}
+    moved = {k: v.clone() for k, v in window.items()}
+    moved[SCENE_CLOUD] = moved[SCENE_CLOUD] + 0.1
+    noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(0))
+    a, b = (policy.model.generate_actions(trainer.preprocessor(w), noise) for w in (window, moved))
+    assert (a - b).abs().max() > 1e-3
