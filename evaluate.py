@@ -34,7 +34,7 @@ from typing import Any
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
-from vihateleop_policy.rollout import run_episodes, summarise, timestamp
+from vihateleop_policy.rollout import EvaluationInterrupted, run_episodes, summarise, timestamp
 
 
 def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -70,16 +70,38 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     return report if same else None
 
 
-def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
-             inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0) -> str:
+    """Everything about an evaluation that can be wrong, checked before the first rollout; returns the task."""
+    import vihateleop_envs
+    from vihateleop_envs.tasks import task_class
+
+    if episodes < 1 or workers < 1 or videos < 0:
+        raise ValueError(f"--episodes and --workers must be >= 1 and --videos >= 0, got {episodes}, {workers}, {videos}")
     checkpoint, config = resolve(run)
-    task = task or config.get("task")
+    trained_on = config.get("task")
+    task = task or trained_on
     if not task:
         raise ValueError(f"the task of {run} is unknown (no task in its config.json); pass --task")
+    if task not in vihateleop_envs.TASKS:
+        raise ValueError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
+    policy_config = json.loads((checkpoint / "config.json").read_text())
+    action_dim = policy_config["output_features"]["action"]["shape"][0]
+    env_dim = 46 if task_class(task).bimanual else 23
+    if action_dim != env_dim:
+        raise ValueError(f"{run} acts on {action_dim} joints, {task} has {env_dim}; it cannot be evaluated there")
+    if trained_on and trained_on != task:
+        print(f"evaluate.py: note: {run} was trained on {trained_on}, evaluating it on {task}", file=sys.stderr)
     demo_seeds = set(config.get("demo_seeds") or [])
     overlap = sorted(demo_seeds & set(range(seed, seed + episodes)))
     if overlap:
         raise ValueError(f"evaluation seeds {overlap[:5]}... were used to collect {run}'s demonstrations; choose another --seed")
+    return task
+
+
+def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
+             inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+    checkpoint, config = resolve(run)
+    task = check_request(run, task, episodes, seed, workers, videos)
     started = time.perf_counter()
     results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
                            action_steps=action_steps)  # fmt: skip
@@ -161,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.policy:
             out = Path(args.out)
+            if out.suffix != ".json" or out.is_dir():
+                raise ValueError(f"--out must be a .json file for --policy, got {out}")
+            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
                               args.action_steps)  # fmt: skip
@@ -172,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         names = [Path(run).name for group in groups for run in group]
         if len(set(names)) != len(names):
             raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
-        tasks = {args.task or resolve(run)[1].get("task") for group in groups for run in group}  # every run checked before any rollout
+        tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos)
+                 for group in groups for run in group}  # every run checked before any rollout
         if len(tasks) != 1:
             raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
         reports = [[evaluated(run, out, args) for run in group] for group in groups]
@@ -181,6 +207,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             write_seed_comparison(out, reports)
         return 0
+    except EvaluationInterrupted as stop:
+        partial = Path(args.out).with_suffix(".partial.json") if args.policy else Path(args.out) / "interrupted.partial.json"
+        write_json(partial, {"interrupted": True, "episodes_detail": [r.to_dict() for r in stop.results],
+                             "summary": summarise(stop.results) if stop.results else None, "command": " ".join(sys.argv)})  # fmt: skip
+        print(f"evaluate.py: interrupted; the {len(stop.results)} finished episodes are in {partial} (a rerun starts afresh)", file=sys.stderr)
+        return 130
     except (FileNotFoundError, ValueError) as err:
         print(f"evaluate.py: {err}", file=sys.stderr)
         return 2

@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +46,9 @@ RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
 def privileged_layout(task: str, body: str) -> tuple[slice, slice | None]:
     """Where `body`'s position and the task's target position (x, y; None if it has none) lie in
     the task env's privileged state."""
-    import vihateleop_envs
+    from vihateleop_envs.tasks import task_class
 
-    module, cls = vihateleop_envs.TASKS[task].split(":")
-    env_cls = getattr(import_module(module), cls)
+    env_cls = task_class(task)
     if body not in env_cls.privileged_bodies:
         raise ValueError(f"{task} records the poses of {list(env_cls.privileged_bodies)}, not {body!r}")
     arms = 2 if env_cls.bimanual else 1

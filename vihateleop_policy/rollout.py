@@ -29,6 +29,14 @@ ENV_TO_POLICY = {
 }
 
 
+class EvaluationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during `run_episodes`: `results` holds the episodes that had finished."""
+
+    def __init__(self, results: list[EpisodeResult]):
+        super().__init__(f"interrupted after {len(results)} finished episodes")
+        self.results = results
+
+
 @dataclass
 class EpisodeResult:
     index: int
@@ -173,7 +181,11 @@ def run_episodes(
     )  # fmt: skip
     dt = float(envs.get_attr("control_dt_s")[0])
     results: list[EpisodeResult] = []
-    bar = tqdm(total=episodes, desc=f"eval {task} ({runner.modality})", unit="ep", disable=not progress)
+    outcome: dict[int, EpisodeResult] = {}
+    limit = int(envs.get_attr("max_episode_steps")[0]) if max_steps is None else int(max_steps)
+    # Steps, not episodes: a failing episode runs for minutes. An episode that ends early adds its
+    # remaining steps at once, so the total (episodes x time limit) stays an upper bound.
+    bar = tqdm(total=episodes * limit, desc=f"eval {task} ({runner.modality})", unit="step", disable=not progress)
     try:
         for start in range(0, episodes, workers):
             indices = list(range(start, min(start + workers, episodes)))
@@ -188,7 +200,6 @@ def run_episodes(
             peak_finger = [None] * workers
             progress: list[dict[str, float]] = [{} for _ in range(workers)]
             frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
-            outcome: dict[int, EpisodeResult] = {}
             while not done.all():
                 action = runner.act(obs)
                 obs, _, terminated, truncated, info = envs.step(action)
@@ -197,7 +208,9 @@ def run_episodes(
                     for k in frames:
                         if not done[k]:
                             frames[k].append(rendered[k])
-                for k in np.flatnonzero(~done):
+                live = np.flatnonzero(~done)
+                bar.update(int(sum(1 for k in live if k < len(indices))))
+                for k in live:
                     steps[k] += 1
                     pads = _scalar(info, "pad_force_n", k)
                     if pads is not None:
@@ -221,9 +234,11 @@ def run_episodes(
                             peak_contact_force_n=round(float(peak_pad[k]), 4), peak_finger_force_n=peak_finger[k],
                             progress={key: round(v, 4) for key, v in progress[k].items()},
                         )  # fmt: skip
-                        bar.update()
+                        if k < len(indices):
+                            bar.update(max(0, limit - int(steps[k])))
             results.extend(outcome[k] for k in range(len(indices)))
-            bar.set_postfix(success=f"{sum(r.success for r in results)}/{len(results)}")
+            outcome = {}
+            bar.set_postfix(episodes=f"{len(results)}/{episodes}", success=f"{sum(r.success for r in results)}/{len(results)}")
             if video_dir is not None and frames:
                 import imageio.v2 as imageio
 
@@ -231,6 +246,10 @@ def run_episodes(
                 for k, clip in frames.items():
                     if clip:
                         imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seeds[k]}.mp4", clip, fps=10, macro_block_size=8)
+    except KeyboardInterrupt as interrupt:
+        bar.close()
+        envs.close(terminate=True)
+        raise EvaluationInterrupted(results + [outcome[k] for k in sorted(outcome)]) from interrupt
     except BaseException:
         bar.close()
         envs.close(terminate=True)

@@ -156,6 +156,44 @@ def test_an_exported_float16_policy_loads_acts_like_the_run_and_evaluates_on_its
         export_policy(runs["visual_tactile"], tmp_path / "policies" / "mine")
 
 
+def test_bad_requests_are_refused_before_the_first_rollout(runs, tmp_path, capsys, monkeypatch):
+    calls = []
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: calls.append(a) or [])
+    policy = str(runs["vision"])
+    cases = {
+        ("--out", str(tmp_path / "report"), "--videos", "1"): "--out must be a .json file",
+        ("--out", str(tmp_path / "r.json"), "--episodes", "0"): "--episodes and --workers must be >= 1",
+        ("--out", str(tmp_path / "r.json"), "--workers", "0"): "--episodes and --workers must be >= 1",
+        ("--out", str(tmp_path / "r.json"), "--task", "NoSuch"): "unknown task 'NoSuch'",
+        ("--out", str(tmp_path / "r.json"), "--task", "BimanualHandover"): "acts on 23 joints, BimanualHandover has 46",
+    }
+    for extra, message in cases.items():
+        assert evaluate_cli.main(["--policy", policy, "--seed", "1000", *extra]) == 2, extra
+        assert message in capsys.readouterr().err, extra
+    assert not calls and not list(tmp_path.iterdir())
+
+
+def test_ctrl_c_keeps_the_finished_episodes(runs, tmp_path, monkeypatch, capsys):
+    import vihateleop_policy.rollout as rollout
+
+    original = rollout.PolicyRunner.act
+    count = {"steps": 0}
+
+    def act_then_interrupt(self, observation):
+        count["steps"] += 1
+        if count["steps"] == 25:  # during the second episode
+            raise KeyboardInterrupt
+        return original(self, observation)
+
+    monkeypatch.setattr(rollout.PolicyRunner, "act", act_then_interrupt)
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: rollout.run_episodes(*a, **kw, max_steps=20, progress=False))
+    out = tmp_path / "r.json"
+    assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "3", "--seed", "1000", "--workers", "1", "--out", str(out)]) == 130
+    partial = json.loads((tmp_path / "r.partial.json").read_text())
+    assert partial["interrupted"] and [e["seed"] for e in partial["episodes_detail"]] == [1000]
+    assert not out.exists() and "interrupted" in capsys.readouterr().err
+
+
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 

@@ -37,7 +37,6 @@ import logging
 import os
 import shutil
 import sys
-from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -89,10 +88,9 @@ def joint_names(n_joints: int) -> list[str]:
 
 
 def task_description(task: str) -> str:
-    import vihateleop_envs
+    from vihateleop_envs.tasks import task_class
 
-    module, cls = vihateleop_envs.TASKS[task].split(":")
-    return getattr(import_module(module), cls).task_description
+    return task_class(task).task_description
 
 
 def lerobot_features(episode: Episode, with_images: bool) -> dict[str, dict[str, Any]]:
