@@ -68,6 +68,26 @@ def test_resuming_with_other_settings_is_refused(tmp_path, monkeypatch):
         collect("Juggling", 1, tmp_path / "x", progress=False)
 
 
+def test_resume_checks_each_episode_s_task_seed_and_whole_content(tmp_path, monkeypatch, caplog):
+    _short_episodes(monkeypatch)
+    collect("PegInHole", 2, tmp_path / "peg", seed=0, progress=False)
+    (tmp_path / "peg" / "collection.json").unlink()  # a folder that lost its collection record
+    with pytest.raises(ConfigError, match="task 'PegInHole' \\(this collection: 'CubeStack'\\)"):
+        collect("CubeStack", 2, tmp_path / "peg", seed=7, progress=False)
+    with pytest.raises(ConfigError, match="seed 0 \\(this collection: 7\\)"):
+        collect("PegInHole", 2, tmp_path / "peg", seed=7, progress=False)
+    # a zeroed block inside the archive: the metadata still reads, the arrays do not
+    path = episode_path(tmp_path / "peg", 1)
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 4096] = bytes(4096)
+    path.write_bytes(bytes(data))
+    with caplog.at_level(logging.WARNING, logger="vihateleop.collect"):
+        summary = collect("PegInHole", 2, tmp_path / "peg", seed=0, progress=False)
+    assert "episode_000001.npz" in caplog.text and path.with_suffix(".npz.corrupt").exists()
+    assert summary["episodes"] == 2 and read_episode(path).meta["seed"] == 1  # recorded again
+
+
 def test_same_seed_records_the_same_episode(tmp_path, monkeypatch):
     _short_episodes(monkeypatch)
     collect("CubeStack", 1, tmp_path / "a", seed=11, progress=False)
@@ -86,3 +106,38 @@ def test_cli_with_two_workers_and_a_video(tmp_path, capsys):
     assert (tmp_path / "videos" / "episode_000000.mp4").stat().st_size > 1000
     assert not (tmp_path / "videos" / "episode_000001.mp4").exists()
     assert all(os.access(p, os.R_OK) for p in list_episodes(tmp_path))
+
+
+@pytest.mark.slow
+def test_killing_the_collector_ends_its_workers(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [sys.executable, "-m", "vihateleop_envs.demos.collect", "--task", "ChipGrasp", "--episodes", "4",
+               "--workers", "2", "--out", str(tmp_path / "raw")]  # fmt: skip
+    parent = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    children = []
+    deadline = time.time() + 120
+    while time.time() < deadline and len(children) < 2:
+        time.sleep(0.5)
+        listing = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent.pid)], capture_output=True, text=True).stdout
+        children = [int(p) for p in listing.split()]
+    assert len(children) >= 2, "the pool did not start"
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.time() + 30
+    while time.time() < deadline and any(os.path.exists(f"/proc/{pid}") and "Z" not in open(f"/proc/{pid}/stat").read().split()[2]
+                                         for pid in children):  # fmt: skip
+        time.sleep(0.5)
+    alive = [pid for pid in children if os.path.exists(f"/proc/{pid}") and open(f"/proc/{pid}/stat").read().split()[2] != "Z"]
+    assert not alive, f"workers {alive} outlived the collector"
+
+
+def test_an_out_that_is_a_file_or_cannot_be_made_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "file")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "file" / "sub")]) == 2
+    assert "cannot write to" in capsys.readouterr().err

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_meta, write_episode
+from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode, write_episode
 from vihateleop_envs.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -217,9 +217,20 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
                 f"{out} was collected with other settings ({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in changed.items())}); "
                 "use another --out or the original settings"
             )
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        _write_json(path, config)
+
+
+def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Worker initializer: end this worker when the collecting process is gone (killed with
+    SIGKILL it cannot stop its pool, and a worker holds a simulation worth hundreds of MB)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
 def _write_json(path: Path, payload: dict) -> None:
@@ -228,18 +239,29 @@ def _write_json(path: Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-def _existing(out: Path, index: int) -> dict[str, Any] | None:
-    """The summary row of a finished episode, None if it must be (re)collected."""
+def _existing(out: Path, index: int, config: dict[str, Any]) -> dict[str, Any] | None:
+    """The summary row of a finished episode, None if it must be (re)collected.
+
+    The whole file is read and validated (a damaged block in the middle of an archive is found
+    here, not later by the converter); a corrupt file is set aside as `*.corrupt`. A readable
+    episode of another task, seed or source is an error: it is someone else's data.
+    """
     path = episode_path(out, index)
     if not path.exists():
         return None
     try:
-        return _summary_row(index, read_meta(path))
+        meta = read_episode(path).meta
     except CorruptEpisodeError as err:
         aside = path.with_suffix(".npz.corrupt")
         os.replace(path, aside)
         logger.warning("corrupt episode %s (%s); moved to %s and recording it again", path, err.reason, aside.name)
         return None
+    expected = {"task": config["task"], "seed": config["seed"] + index, "source": config["source"]}
+    wrong = {k: (meta.get(k), v) for k, v in expected.items() if meta.get(k) != v}
+    if wrong:
+        found = ", ".join(f"{k} {a!r} (this collection: {b!r})" for k, (a, b) in wrong.items())
+        raise ConfigError(f"{path} is not an episode of this collection: {found}; use another --out")
+    return _summary_row(index, meta)
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -275,15 +297,20 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     elif haptics is not None or parallel is not None:
         raise ConfigError("haptics and parallel are settings of the operator source (--source operator)")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a folder")
     _check_config(out, config)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
     for index in range(episodes):
-        row = _existing(out, index)
+        row = _existing(out, index, config)
         if row is None:
             todo.append(index)
         else:
             rows[index] = row
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "collection.json").is_file():  # written once the folder is known to hold only this collection
+        _write_json(out / "collection.json", config)
     if rows:
         logger.info("%d of %d episodes already in %s; recording the other %d", len(rows), episodes, out, len(todo))
     started = time.perf_counter()
@@ -300,7 +327,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             bar.update()
             bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
+                                 initargs=(os.getpid(),)) as pool:  # fmt: skip
             for future in as_completed([pool.submit(run_episode, *a) for a in args]):
                 row = future.result()
                 rows[row["index"]] = row
@@ -338,6 +366,9 @@ def main(argv: list[str] | None = None) -> int:
                           haptics=haptics, parallel=args.parallel)  # fmt: skip
     except (ConfigError, CorruptEpisodeError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # an --out that cannot be created or written
+        print(f"vihateleop-collect: cannot write to {args.out}: {err.strerror or err}", file=sys.stderr)
         return 2
     brief = {k: v for k, v in summary.items() if k != "episodes_detail"}
     print(json.dumps(brief, indent=2))

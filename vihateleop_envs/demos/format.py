@@ -42,6 +42,7 @@ import os
 import re
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -175,7 +176,7 @@ def read_meta(path: Path | str) -> dict[str, Any]:
     try:
         with np.load(path, allow_pickle=False) as archive:
             return json.loads(str(archive["meta"]))
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, EOFError, json.JSONDecodeError) as exc:
         raise CorruptEpisodeError(path, f"unreadable metadata ({type(exc).__name__}: {exc})") from exc
 
 
@@ -197,7 +198,7 @@ def read_episode(path: Path | str) -> Episode:
             arrays = {k: archive[k] for k in archive.files if k != "meta"}
     except CorruptEpisodeError:
         raise
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, EOFError, json.JSONDecodeError) as exc:
         raise CorruptEpisodeError(path, f"unreadable ({type(exc).__name__}: {exc})") from exc
     problem = validate(arrays, meta)
     if problem:
