@@ -70,7 +70,8 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     return report if same else None
 
 
-def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0) -> str:
+def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0,
+                  unknown_demo_seeds: bool = False) -> str:  # fmt: skip
     """Everything about an evaluation that can be wrong, checked before the first rollout; returns the task."""
     import vihateleop_envs
     from vihateleop_envs.tasks import task_class
@@ -91,6 +92,9 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
         raise ValueError(f"{run} acts on {action_dim} joints, {task} has {env_dim}; it cannot be evaluated there")
     if trained_on and trained_on != task:
         print(f"evaluate.py: note: {run} was trained on {trained_on}, evaluating it on {task}", file=sys.stderr)
+    if config.get("demo_seeds") is None and not unknown_demo_seeds:
+        raise ValueError(f"the demonstration seeds of {run} are unknown (its dataset had no meta/vihateleop_source.json, e.g. after "
+                         "lerobot-edit-dataset), so evaluation seeds cannot be checked against them; pass --unknown-demo-seeds to go on")  # fmt: skip
     demo_seeds = set(config.get("demo_seeds") or [])
     overlap = sorted(demo_seeds & set(range(seed, seed + episodes)))
     if overlap:
@@ -101,7 +105,7 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
              inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
-    task = check_request(run, task, episodes, seed, workers, videos)
+    task = check_request(run, task, episodes, seed, workers, videos, unknown_demo_seeds=True)  # main() decided about unknown seeds
     started = time.perf_counter()
     results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
                            action_steps=action_steps)  # fmt: skip
@@ -178,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
+    parser.add_argument("--unknown-demo-seeds", action="store_true",
+                        help="evaluate a run whose demonstration seeds are unknown (the overlap check is then skipped)")
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:
@@ -185,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             out = Path(args.out)
             if out.suffix != ".json" or out.is_dir():
                 raise ValueError(f"--out must be a .json file for --policy, got {out}")
-            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos)
+            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
                               args.action_steps)  # fmt: skip
@@ -197,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         names = [Path(run).name for group in groups for run in group]
         if len(set(names)) != len(names):
             raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
-        tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos)
+        tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
                  for group in groups for run in group}  # every run checked before any rollout
         if len(tasks) != 1:
             raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")

@@ -96,8 +96,13 @@ class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, root: str | Path, spec: WindowSpec, episodes: Sequence[int] | None = None, action_lowpass_hz: float | None = None):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        from vihateleop_envs.demos.convert import local_file_problems
+
         self.root = Path(root)
         self.spec = spec
+        problems = local_file_problems(self.root)
+        if problems:
+            raise FileNotFoundError(f"dataset {self.root} is incomplete: " + "; ".join(problems))
         source = LeRobotDataset(f"local/{self.root.name}", root=self.root, episodes=list(episodes) if episodes else None, video_backend="pyav")
         self.meta = source.meta
         self.fps = source.meta.fps

@@ -221,6 +221,11 @@ class Trainer:
                 dist.init_process_group("nccl" if self.device.startswith("cuda") else "gloo")
         from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
+        from vihateleop_envs.demos.convert import local_file_problems
+
+        problems = local_file_problems(dataset_root)
+        if problems:
+            raise TrainingError(f"{dataset_root} is not a complete local LeRobot dataset: " + "; ".join(problems))
         try:
             meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
         except Exception as exc:

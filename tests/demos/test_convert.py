@@ -237,3 +237,20 @@ def test_overwrite_never_deletes_the_input_or_anything_the_converter_did_not_wri
     assert "symbolic link" in capsys.readouterr().err
     assert convert_mod.main([str(work / "raw"), str(work / "data"), "--overwrite", "--only-success"]) == 0  # its own output: replaced
     assert check(work / "data")["episodes"] == 2
+
+
+def test_damaged_or_missing_dataset_files_are_named_and_the_hub_is_never_asked(dataset, tmp_path):
+    from vihateleop_policy.training import Trainer, TrainConfig, TrainingError
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(dataset, damaged)
+    [data_file] = sorted((damaged / "data").rglob("*.parquet"))[:1]
+    data_file.write_bytes(data_file.read_bytes()[:500])
+    report = check(damaged)
+    assert not report["ok"] and any(str(data_file) in p and "unreadable" in p for p in report["problems"])
+    with pytest.raises(TrainingError, match="unreadable"):
+        Trainer(damaged, tmp_path / "run", "vision", {}, TrainConfig(steps=1), "cpu")
+    data_file.unlink()
+    assert any("holds no parquet files" in p or "a data file is missing" in p for p in check(damaged)["problems"])
+    (damaged / "meta" / "info.json").unlink()
+    assert "info.json is missing" in check(damaged)["problems"][0]

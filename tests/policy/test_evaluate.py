@@ -171,6 +171,16 @@ def test_bad_requests_are_refused_before_the_first_rollout(runs, tmp_path, capsy
         assert evaluate_cli.main(["--policy", policy, "--seed", "1000", *extra]) == 2, extra
         assert message in capsys.readouterr().err, extra
     assert not calls and not list(tmp_path.iterdir())
+    # demonstration seeds lost (a dataset edited by another tool): refused unless asked for
+    import shutil
+
+    edited = tmp_path / "edited_run"
+    shutil.copytree(runs["vision"], edited)
+    config = json.loads((edited / "config.json").read_text())
+    (edited / "config.json").write_text(json.dumps(config | {"demo_seeds": None}))
+    argv = ["--policy", str(edited), "--seed", "0", "--episodes", "1", "--out", str(tmp_path / "e.json")]
+    assert evaluate_cli.main(argv) == 2 and "demonstration seeds of" in capsys.readouterr().err and not calls
+    assert evaluate_cli.main(argv + ["--unknown-demo-seeds"]) == 0 and len(calls) == 1
 
 
 def test_ctrl_c_keeps_the_finished_episodes(runs, tmp_path, monkeypatch, capsys):

@@ -167,7 +167,7 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tiny_dataset, tmp_path / "d", "visual_tactile", TINY_POLICY, FAST, "cpu").run(resume=True, progress=False)
     with pytest.raises(TrainingError, match=r"train.action_lowpass_hz must lie in \(0, 10.0\) Hz"):
         Trainer(tiny_dataset, tmp_path / "f", "vision", TINY_POLICY, dataclasses.replace(FAST, action_lowpass_hz=15.0), "cpu")
-    with pytest.raises(TrainingError, match="not a readable LeRobot dataset"):
+    with pytest.raises(TrainingError, match="not a complete local LeRobot dataset"):
         Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")
 
 

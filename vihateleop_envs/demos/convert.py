@@ -267,15 +267,52 @@ def dataset_fingerprint(root: Path | str) -> str:
     return digest.hexdigest()
 
 
+def local_file_problems(root: Path | str) -> list[str]:
+    """What is missing or unreadable among a local LeRobot dataset's files, each naming the file.
+
+    Checked before LeRobot opens a dataset: given a local root whose files are incomplete,
+    LeRobot falls back to downloading from the Hugging Face Hub, and the user sees a network
+    error instead of the name of the broken file. Reads only the parquet footers.
+    """
+    import pyarrow.parquet as pq
+
+    root = Path(root)
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        return [f"{info_path} is missing: not a LeRobot dataset (or an unfinished one)"]
+    try:
+        info = json.loads(info_path.read_text())
+    except json.JSONDecodeError as exc:
+        return [f"{info_path} is not valid JSON ({exc})"]
+    problems = []
+    for name in ("stats.json", "tasks.parquet"):
+        if not (root / "meta" / name).is_file():
+            problems.append(f"{root / 'meta' / name} is missing")
+    rows = 0
+    data_files = sorted((root / "data").rglob("*.parquet"))
+    if not data_files:
+        problems.append(f"{root / 'data'} holds no parquet files")
+    for path in data_files + sorted((root / "meta" / "episodes").rglob("*.parquet")):
+        try:
+            footer = pq.read_metadata(path)
+        except Exception as exc:  # pyarrow raises ArrowInvalid, OSError... for damaged files
+            problems.append(f"{path} is unreadable ({type(exc).__name__}: {exc})")
+            continue
+        if path.is_relative_to(root / "data"):
+            rows += footer.num_rows
+    if data_files and not problems and rows != info.get("total_frames"):
+        problems.append(f"the data files hold {rows} frames, {info_path} says {info.get('total_frames')}: a data file is missing")
+    return problems
+
+
 def check(root: Path | str) -> dict[str, Any]:
     """Validate an existing LeRobot dataset; returns {"ok": bool, "problems": [...], ...}."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
-    problems: list[str] = []
-    info_path = root / "meta" / "info.json"
-    if not info_path.is_file():
-        return {"ok": False, "problems": [f"{info_path} is missing: not a LeRobot dataset (or an unfinished one)"]}
+    problems = local_file_problems(root)
+    if problems:
+        return {"ok": False, "problems": problems}
     dataset = LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
     meta = dataset.meta
     if meta.fps != FPS:
