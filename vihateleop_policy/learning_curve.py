@@ -10,9 +10,10 @@ says whether a run has converged, so that a budget is chosen by evidence; it is 
 the checkpoint a benchmark reports (that is always the final one), and its seeds must be disjoint
 from the demonstrations' and from the benchmark's (1000-1099), which this tool checks.
 
-Output per run, in `--out` (default: the run folder): `curve_<seed>x<episodes>.json` (one row per
-checkpoint: step, passes, successes, Wilson interval, mean progress, the checkpoint's SHA-1), and
-`curve_<seed>x<episodes>.png` with all runs given on one figure. Rows are written after each
+Output per run: `<run>/curve_<seed>x<episodes>.json`, or `<out>/<run name>_curve_<seed>x<episodes>.json`
+with `--out` (one row per checkpoint: step, passes, successes, Wilson interval, mean progress, the
+checkpoint's SHA-1), and `curve_<seed>x<episodes>.png` (in `--out`, else the first run's folder)
+with all the runs given on one figure. Rows are written after each
 checkpoint, atomically; a rerun skips the checkpoints already evaluated (same weights).
 """
 
@@ -103,7 +104,8 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
     chosen = found[::every]
     if chosen[-1] != found[-1]:
         chosen.append(found[-1])
-    path = Path(out or run) / f"curve_{seed}x{episodes}.json"
+    name = f"curve_{seed}x{episodes}.json"
+    path = Path(out) / f"{Path(run).name}_{name}" if out else Path(run) / name
     done: dict[int, dict[str, Any]] = {}
     if path.is_file():
         try:
