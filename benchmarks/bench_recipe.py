@@ -1,7 +1,7 @@
 """Learning per CPU-second: training time to a fixed held-out open-loop error, one recipe against another.
 
     python benchmarks/bench_recipe.py --dataset datasets/lerobot/PegInHole_operator \\
-        [--recipes configs/policy/cpu-small.yaml configs/policy/cpu-fast.yaml] [--target-mrad 8] \\
+        [--recipes configs/policy/experiments/cpu-small-v0.yaml configs/policy/cpu-small.yaml] [--target-mrad 8] \\
         [--max-steps 3000] [--every 250] [--holdout-episodes 5]
 
 Each recipe trains from the same seed on all but the last `--holdout-episodes` episodes; every
@@ -50,7 +50,7 @@ def time_to_target(dataset: str, recipe: str, target_mrad: float, max_steps: int
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataset", required=True)
-    parser.add_argument("--recipes", nargs="+", default=["configs/policy/cpu-small.yaml", "configs/policy/cpu-fast.yaml"])
+    parser.add_argument("--recipes", nargs="+", default=["configs/policy/experiments/cpu-small-v0.yaml", "configs/policy/cpu-small.yaml"])
     parser.add_argument("--modality", default="visual_tactile")
     parser.add_argument("--target-mrad", type=float, default=8.0)
     parser.add_argument("--max-steps", type=int, default=3000)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
-#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=60  EPISODES=100  CONFIG=configs/policy/cpu-small.yaml
+#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  CONFIG=configs/policy/cpu-small.yaml
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
@@ -14,7 +14,7 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
 seeds=(${SEEDS:-0 1 2})
-epochs="${EPOCHS:-60}"
+epochs="${EPOCHS:-40}"
 episodes="${EPISODES:-100}"
 config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"

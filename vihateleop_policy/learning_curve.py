@@ -89,9 +89,9 @@ def _sha1(checkpoint: Path) -> str:
 
 
 def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 1, out: str | Path | None = None,
-          progress: bool = True, max_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
-    """Evaluate every `every`-th checkpoint of `run` (and always the last); returns the curve dict
-    written to `out/curve_<seed>x<episodes>.json`. `max_steps` shortens the episodes (checks only)."""
+          progress: bool = True, max_steps: int | None = None, steps: list[int] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Evaluate every `every`-th checkpoint of `run` (and always the last), or those at `steps`;
+    returns the curve dict written to its JSON file. `max_steps` shortens the episodes (checks only)."""
     from vihateleop_policy.report import machine, write_json
     from vihateleop_policy.rollout import mean_progress, run_episodes
     from vihateleop_envs.stats import wilson_interval
@@ -101,9 +101,15 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
     found = checkpoints(run)
     if not found:
         raise FileNotFoundError(f"{run} holds no complete checkpoint")
-    chosen = found[::every]
-    if chosen[-1] != found[-1]:
-        chosen.append(found[-1])
+    if steps:
+        chosen = [(step, path) for step, path in found if step in set(steps)]
+        missing = sorted(set(steps) - {step for step, _ in chosen})
+        if missing:
+            raise FileNotFoundError(f"{run} has no checkpoint at steps {missing}; it has {[s for s, _ in found]}")
+    else:
+        chosen = found[::every]
+        if chosen[-1] != found[-1]:
+            chosen.append(found[-1])
     name = f"curve_{seed}x{episodes}.json"
     path = Path(out) / f"{Path(run).name}_{name}" if out else Path(run) / name
     done: dict[int, dict[str, Any]] = {}
@@ -167,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=5000, help="episode i uses seed + i (disjoint from demos and benchmark)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--every", type=int, default=1, help="evaluate every K-th checkpoint (the last always)")
+    parser.add_argument("--steps", type=int, nargs="+", help="evaluate the checkpoints at these steps only")
     parser.add_argument("--out", help="folder for the curves and the plot (default: each run's folder; the plot in the first)")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.workers < 1 or args.every < 1:
@@ -176,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.out).mkdir(parents=True, exist_ok=True)
         for run in args.runs:  # validate every run before the first rollout
             check_diagnostic_seeds(run_info(run), args.seed, args.episodes)
-        curves = [curve(run, args.episodes, args.seed, args.workers, args.every, args.out) for run in args.runs]
+        curves = [curve(run, args.episodes, args.seed, args.workers, args.every, args.out, steps=args.steps) for run in args.runs]
     except (FileNotFoundError, ValueError) as err:
         print(f"vihateleop-curve: {err}", file=sys.stderr)
         return 2

@@ -1,30 +1,36 @@
 description: >
-  CPU default: a DP3-shaped point encoder (32-64-128, 64-d features) over the first 256 cloud
-  points and the taxels pooled 4 x 4 per pad (48 tactile points), and a U-Net (32, 64, 128) with
-  one residual block per level; trains at a few hundred samples/s on 2 cores. One torch thread:
-  on a 2-core machine shared with simulation, two threads slowed training up to tenfold.
+  CPU default, chosen by closed-loop measurements on PegInHole operator demonstrations
+  (results/benchmark/README.md): a DP3-shaped point encoder (32-64-128, 64-d features) over the
+  first 128 cloud points, the episode's first cloud as scene context (static targets stay in view
+  when the hand covers them), touch as per-pad contact features through their own MLP, a U-Net
+  (64, 128, 256) with one residual block per level, one observation step, lr 1e-3, 2 DDIM steps.
+  One torch thread: on a 2-core machine shared with simulation, two threads slowed training up
+  to tenfold. Budgets are given in passes (train.py --epochs).
 policy:
-  n_obs_steps: 2
+  n_obs_steps: 1
   horizon: 16
   n_action_steps: 8
-  num_visual_points: 256
+  num_visual_points: 128
+  scene_context: true
+  tactile_encoding: contact
   tactile_pool: 4
   point_encoder_dims: [32, 64, 128]
   point_feature_dim: 64
   state_feature_dim: 32
-  down_dims: [32, 64, 128]
+  contact_feature_dim: 32
+  down_dims: [64, 128, 256]
   unet_blocks_per_level: 1
   kernel_size: 5
   n_groups: 8
   diffusion_step_embed_dim: 64
   num_train_timesteps: 100
-  num_inference_steps: 10
+  num_inference_steps: 2
 train:
-  steps: 2000
+  epochs: 40
   batch_size: 64
-  lr: 0.0003
-  warmup_steps: 100
+  lr: 0.001
+  warmup_steps: 200
   ema_decay: 0.995
-  checkpoint_every: 500
-  log_every: 20
+  checkpoint_every: 2000
+  log_every: 50
   num_threads: 1
