@@ -117,9 +117,12 @@ class ViTacDiffusionModel(nn.Module):
         predicted = self.unet(noisy, steps, condition)
         target = noise if self.config.prediction_type == "epsilon" else actions
         loss = nn.functional.mse_loss(predicted, target, reduction="none")
-        if self.config.do_mask_loss_for_padding and f"{ACTION}_is_pad" in batch:
-            loss = loss * (~batch[f"{ACTION}_is_pad"]).unsqueeze(-1)
-        return loss.mean()
+        if not self.config.do_mask_loss_for_padding:
+            return loss.mean()
+        if f"{ACTION}_is_pad" not in batch:
+            raise KeyError(f"do_mask_loss_for_padding needs {ACTION}_is_pad in the batch")
+        valid = (~batch[f"{ACTION}_is_pad"]).unsqueeze(-1).expand_as(loss)
+        return loss[valid].mean()  # the mean over real targets only, not diluted by the padded ones
 
     @torch.no_grad()
     def sample(self, batch: dict[str, Tensor], noise: Tensor | None = None, generator: torch.Generator | None = None) -> Tensor:
