@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--modality", default="visual_tactile", choices=["visual_tactile", "vision"])
     parser.add_argument("--config", default="configs/policy/cpu-small.yaml")
+    parser.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1),
+                        help="torch threads for training (the main job has the machine to itself)")
     parser.add_argument("--out", type=Path, default=Path("outputs/pipeline"))
     args = parser.parse_args(argv)
     for name in ("demos", "steps", "eval_episodes"):
@@ -53,10 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"      {demos['successes']}/{demos['episodes']} successful")
     print(f"[2/4] converting to a LeRobot dataset -> {out / 'lerobot'}")
     dataset = convert(out / "raw", out / "lerobot", only_success=True, overwrite=True)
-    print(f"[3/4] training the {args.modality} policy for {args.steps} steps -> {out / 'run'}")
     policy_overrides, train_overrides = load_run_config(args.config)
-    train = dataclasses.replace(TrainConfig(), **(train_overrides | {"steps": args.steps, "checkpoint_every": max(1, args.steps // 2)}))
+    budget = {"steps": args.steps, "epochs": None, "checkpoint_every": max(1, args.steps // 2), "num_threads": args.threads}
+    train = dataclasses.replace(TrainConfig(), **(train_overrides | budget))
     run_dir = out / f"run_{args.modality}_{args.task}_{args.demos}demos_{args.steps}steps_{Path(args.config).stem}"
+    print(f"[3/4] training the {args.modality} policy for {args.steps} steps -> {run_dir}")
     try:
         trainer = Trainer(out / "lerobot", run_dir, args.modality, policy_overrides, train)
         trainer.run(resume=(run_dir / "checkpoints" / "last").exists())
