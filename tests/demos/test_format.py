@@ -63,6 +63,10 @@ def _corrupt(path, how):
         path.write_bytes(data[: len(data) // 2])
     elif how == "not a zip":
         path.write_bytes(b"hello")
+    elif how == "zeroed block":  # the zip directory survives, a member's compressed data does not
+        data = bytearray(path.read_bytes())
+        data[len(data) // 3 : len(data) // 3 + 2048] = bytes(2048)
+        path.write_bytes(bytes(data))
     elif how in ("missing array", "nan", "wrong shape", "no metadata"):
         with np.load(path) as archive:
             content = {k: archive[k] for k in archive.files}
@@ -81,8 +85,9 @@ def _corrupt(path, how):
 @pytest.mark.parametrize(
     "how, message",
     [
-        ("truncated", "unreadable"),
-        ("not a zip", "unreadable"),
+        ("truncated", "not an episode archive"),
+        ("not a zip", "not an episode archive"),
+        ("zeroed block", "unreadable"),
         ("missing array", "missing arrays \\['action'\\]"),
         ("nan", "observation.point_cloud holds NaN"),
         ("wrong shape", "tactile_points"),

@@ -173,6 +173,8 @@ def write_episode(path: Path | str, episode: Episode) -> Path:
 def read_meta(path: Path | str) -> dict[str, Any]:
     """Only the metadata of an episode (cheap: one zip member)."""
     path = Path(path)
+    if not zipfile.is_zipfile(path):
+        raise CorruptEpisodeError(path, "not an episode archive (an .npz file is a zip archive; this one is not, or it is truncated)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             return json.loads(str(archive["meta"]))
@@ -190,6 +192,8 @@ def read_episode(path: Path | str) -> Episode:
     path = Path(path)
     if not path.is_file():
         raise CorruptEpisodeError(path, "no such file")
+    if not zipfile.is_zipfile(path):
+        raise CorruptEpisodeError(path, "not an episode archive (an .npz file is a zip archive; this one is not, or it is truncated)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             if "meta" not in archive.files:
