@@ -17,10 +17,11 @@ fi
 if [ ! -x .venv/bin/python ]; then
   "$python_bin" -m venv .venv
 fi
-stamp=.venv/.installed-$(sha1sum pyproject.toml | cut -c1-12)
+stamp=.venv/.installed-$(cat pyproject.toml constraints.txt | sha1sum | cut -c1-12)
 if [ ! -f "$stamp" ]; then
   .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e ".[dev]"
+  # constraints.txt pins every package to the version the tests passed with (scripts/refresh_constraints.sh)
+  .venv/bin/python -m pip install --quiet -e ".[dev]" -c constraints.txt
   rm -f .venv/.installed-* && touch "$stamp"
 fi
 # Offline machines read the robot models from a local MuJoCo Menagerie copy.
