@@ -18,9 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from evaluate import resolve  # noqa: E402
-from vihateleop_policy.rollout import PolicyRunner, run_episodes  # noqa: E402
+from vihateleop_policy.evaluation import resolve
+from vihateleop_policy.rollout import PolicyRunner, run_episodes
 
 
 def chunk_latency_ms(checkpoint: Path, task: str, steps: int, repeats: int = 50) -> float:

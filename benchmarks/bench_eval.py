@@ -14,11 +14,9 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # evaluate.py is a script at the repository root
-from evaluate import resolve  # noqa: E402
-from vihateleop_policy.rollout import run_episodes  # noqa: E402
+from vihateleop_policy.evaluation import resolve
+from vihateleop_policy.rollout import run_episodes
 
 
 def measure(policy: str, task: str | None, episodes: int) -> dict:

@@ -54,8 +54,8 @@ def test_every_part_of_the_env_package_has_a_layer():
     assert parts - {"__init__"} <= set(LAYERS), sorted(parts - set(LAYERS))
 
 
-def test_packages_never_import_the_root_scripts():
-    for package in ("vihateleop_envs", "vihateleop_policy"):
+def test_packages_and_tests_never_import_the_root_scripts():
+    for package in ("vihateleop_envs", "vihateleop_policy", "tests", "benchmarks"):
         for path in (REPO / package).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text())):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module] if isinstance(node, ast.ImportFrom) else []

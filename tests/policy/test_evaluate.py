@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-import evaluate as evaluate_cli
+from vihateleop_policy import evaluation as evaluate_cli
 import vihateleop_envs
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-import pipeline
+from vihateleop_policy import pipeline
 
 
 def _files(root):

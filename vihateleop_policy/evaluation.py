@@ -1,0 +1,228 @@
+"""Roll out trained policies: 100-episode benchmarks, vision-only against visual-tactile.
+
+    python evaluate.py --policy runs/peg_vt [--task PegInHole] --episodes 100 --seed 1000 \\
+        [--workers 2] [--videos 4] --out results/peg_vt.json
+    python evaluate.py --compare runs/peg_vision runs/peg_vt --episodes 100 --out results/peg/
+    python evaluate.py --compare runs/peg_vision_s0,runs/peg_vision_s1,runs/peg_vision_s2 \\
+        runs/peg_vt_s0,runs/peg_vt_s1,runs/peg_vt_s2 --episodes 100 --out results/peg/
+
+A run folder is evaluated through its `final/` checkpoint (never a best-of-history one); the task
+comes from the run's config unless given. Episode i uses seed `seed + i` for every policy, so the
+outcomes pair up; the seeds must not overlap the seeds the demonstrations were collected with.
+Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md` (like the
+paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
+the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. A comparison
+that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
+its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
+
+Either side of `--compare` may be a comma-separated list of runs: the same recipe trained with
+several seeds. Then the comparison treats training runs as the units (`vihateleop_envs.stats`:
+an exact permutation test over the runs' labels and Welch's t-test on their rates), reports each
+run's rate, the pooled rates and the seed spread, and keeps McNemar's test for the seed pairs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from vihateleop_policy.report import (
+    MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
+)
+from vihateleop_policy.rollout import EvaluationInterrupted, run_episodes, summarise, timestamp
+
+
+def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
+    """(checkpoint folder, run config) of a run folder or of a checkpoint folder."""
+    run = Path(run)
+    checkpoint = run / "final" if (run / "final").is_dir() else run
+    config_path = run / "run.json" if (run / "run.json").is_file() else run / "config.json"  # run.json: an exported policy
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    if not (checkpoint / "model.safetensors").is_file():
+        raise FileNotFoundError(f"{run} holds no final checkpoint ({checkpoint}/model.safetensors)")
+    return checkpoint, config
+
+
+def checkpoint_sha1(checkpoint: Path) -> str:
+    return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
+
+
+def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int,
+                    inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any] | None:  # fmt: skip
+    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with as
+    many workers (the batch size changes float rounding, `rollout.py`) and DDIM steps, else None."""
+    if not path.is_file():
+        return None
+    try:
+        report = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    checkpoint, config = resolve(run)
+    same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
+            and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
+            and report.get("workers") == workers and report.get("inference_steps") == inference_steps
+            and report.get("action_steps") == action_steps)  # fmt: skip
+    return report if same else None
+
+
+def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0,
+                  unknown_demo_seeds: bool = False) -> str:  # fmt: skip
+    """Everything about an evaluation that can be wrong, checked before the first rollout; returns the task."""
+    import vihateleop_envs
+    from vihateleop_envs.tasks import task_class
+
+    if episodes < 1 or workers < 1 or videos < 0:
+        raise ValueError(f"--episodes and --workers must be >= 1 and --videos >= 0, got {episodes}, {workers}, {videos}")
+    checkpoint, config = resolve(run)
+    trained_on = config.get("task")
+    task = task or trained_on
+    if not task:
+        raise ValueError(f"the task of {run} is unknown (no task in its config.json); pass --task")
+    if task not in vihateleop_envs.TASKS:
+        raise ValueError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
+    policy_config = json.loads((checkpoint / "config.json").read_text())
+    action_dim = policy_config["output_features"]["action"]["shape"][0]
+    env_dim = 46 if task_class(task).bimanual else 23
+    if action_dim != env_dim:
+        raise ValueError(f"{run} acts on {action_dim} joints, {task} has {env_dim}; it cannot be evaluated there")
+    if trained_on and trained_on != task:
+        print(f"evaluate.py: note: {run} was trained on {trained_on}, evaluating it on {task}", file=sys.stderr)
+    if config.get("demo_seeds") is None and not unknown_demo_seeds:
+        raise ValueError(f"the demonstration seeds of {run} are unknown (its dataset had no meta/vihateleop_source.json, e.g. after "
+                         "lerobot-edit-dataset), so evaluation seeds cannot be checked against them; pass --unknown-demo-seeds to go on")  # fmt: skip
+    demo_seeds = set(config.get("demo_seeds") or [])
+    overlap = sorted(demo_seeds & set(range(seed, seed + episodes)))
+    if overlap:
+        raise ValueError(f"evaluation seeds {overlap[:5]}... were used to collect {run}'s demonstrations; choose another --seed")
+    return task
+
+
+def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
+             inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+    checkpoint, config = resolve(run)
+    task = check_request(run, task, episodes, seed, workers, videos, unknown_demo_seeds=True)  # main() decided about unknown seeds
+    started = time.perf_counter()
+    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
+                           action_steps=action_steps)  # fmt: skip
+    return {
+        "run": str(run),
+        "checkpoint": str(checkpoint),
+        "checkpoint_sha1": checkpoint_sha1(checkpoint),
+        "task": task,
+        "modality": config.get("modality"),
+        "seeds": [seed, seed + episodes - 1],
+        "summary": summarise(results),
+        "episodes_detail": [r.to_dict() for r in results],
+        "wall_time_s": round(time.perf_counter() - started, 1),
+        "episodes_per_minute": round(60 * episodes / (time.perf_counter() - started), 2),
+        "workers": workers,
+        "inference_steps": inference_steps,
+        "action_steps": action_steps,
+        "machine": machine(),
+        "created_utc": timestamp(),
+        "command": " ".join(sys.argv),
+    }
+
+
+def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
+    name = Path(run).name
+    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps,
+                               args.action_steps)  # fmt: skip
+    if previous is not None:
+        print(f"{run}: reusing its finished report {out / f'{name}.json'}")
+        return previous
+    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
+                      args.inference_steps, args.action_steps)  # fmt: skip
+    write_json(out / f"{name}.json", report)
+    return report
+
+
+def write_pair(out: Path, reports: list[dict[str, Any]], args: argparse.Namespace) -> None:
+    """One run per side: McNemar's and Fisher's tests, table V, a bar chart."""
+    test = compare(*reports)
+    labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
+    row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
+    write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
+                                         "first": row["first"], "second": row["second"], "test": test,
+                                         "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
+    (out / "table.md").write_text(markdown_table([row]))
+    bar_chart(out / "success.png", [row])
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if args.videos else ''})")
+
+
+def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> None:
+    """Several training runs per side: runs as the units (module docstring)."""
+    task = reports[0][0]["task"]
+    labels = [MODALITY_LABEL.get(group[0]["modality"], Path(group[0]["run"]).name) for group in reports]
+    result = compare_seeds(*reports)
+    write_json(out / "comparison.json", {"task": task, "labels": labels, **result, "machine": machine(), "command": " ".join(sys.argv)})
+    (out / "table.md").write_text(markdown_seed_table(task, labels, result))
+    seed_bar_chart(out / "success.png", task, labels, result)
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="evaluate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--policy", help="run folder (or checkpoint folder) to evaluate")
+    which.add_argument("--compare", nargs=2, metavar=("FIRST", "SECOND"),
+                       help="two runs, e.g. vision then visual-tactile; each may be a comma-separated list of training seeds' runs")
+    parser.add_argument("--task", help="task name (default: the run's)")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i")
+    parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes")
+    parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
+    parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
+    parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
+    parser.add_argument("--unknown-demo-seeds", action="store_true",
+                        help="evaluate a run whose demonstration seeds are unknown (the overlap check is then skipped)")
+    parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
+    args = parser.parse_args(argv)
+    try:
+        if args.policy:
+            out = Path(args.out)
+            if out.suffix != ".json" or out.is_dir():
+                raise ValueError(f"--out must be a .json file for --policy, got {out}")
+            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
+            report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
+                              out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
+                              args.action_steps)  # fmt: skip
+            write_json(out, report)
+            print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
+            return 0
+        out = Path(args.out)
+        groups = [[run for run in side.split(",") if run] for side in args.compare]
+        names = [Path(run).name for group in groups for run in group]
+        if len(set(names)) != len(names):
+            raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
+        tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
+                 for group in groups for run in group}  # every run checked before any rollout
+        if len(tasks) != 1:
+            raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
+        reports = [[evaluated(run, out, args) for run in group] for group in groups]
+        if all(len(group) == 1 for group in reports):
+            write_pair(out, [group[0] for group in reports], args)
+        else:
+            write_seed_comparison(out, reports)
+        return 0
+    except EvaluationInterrupted as stop:
+        partial = Path(args.out).with_suffix(".partial.json") if args.policy else Path(args.out) / "interrupted.partial.json"
+        write_json(partial, {"interrupted": True, "episodes_detail": [r.to_dict() for r in stop.results],
+                             "summary": summarise(stop.results) if stop.results else None, "command": " ".join(sys.argv)})  # fmt: skip
+        print(f"evaluate.py: interrupted; the {len(stop.results)} finished episodes are in {partial} (a rerun starts afresh)", file=sys.stderr)
+        return 130
+    except (FileNotFoundError, ValueError) as err:
+        print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
