@@ -194,3 +194,24 @@ def test_scene_context_is_the_episode_start_cloud_in_training_and_in_the_queues(
     noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(0))
     a, b = (policy.model.generate_actions(trainer.preprocessor(w), noise) for w in (window, moved))
     assert (a - b).abs().max() > 1e-3
+
+
+def test_the_probe_recovers_a_linear_target_and_not_noise():
+    from vihateleop_policy.probe import held_frames, probe
+
+    rng = np.random.default_rng(0)
+    episode = np.repeat(np.arange(10), 50)
+    features = rng.standard_normal((500, 8))
+    target = np.zeros((500, 3))
+    target[:, :2] = features[:, :2] @ np.array([[0.003, 0.0], [0.0, -0.002]])  # metres
+    test = episode >= 8
+    fit = probe(features, target, episode, test)
+    assert fit["xy"] < 0.05 and fit["z"] == 0.0  # mm: the exact linear map comes back
+    noise = probe(rng.standard_normal((500, 8)), target, episode, test)
+    spread = np.sqrt(np.mean(np.sum(target[test, :2] ** 2, axis=1))) * 1e3
+    assert noise["xy"] > 0.9 * spread  # unrelated features predict no better than the mean
+    # held frames: lifted above the episode's lowest point and near the pinch point
+    state = np.zeros((4, 6))
+    state[:, 3:6] = [[0.5, 0, 0.05], [0.5, 0, 0.08], [0.5, 0, 0.09], [0.7, 0, 0.09]]
+    state[:, :3] = [[0.5, 0, 0.10], [0.5, 0, 0.10], [0.5, 0, 0.10], [0.5, 0, 0.10]]
+    assert held_frames(state, np.zeros(4, int), slice(3, 6)).tolist() == [False, True, True, False]
