@@ -192,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             if out.suffix != ".json" or out.is_dir():
                 raise ValueError(f"--out must be a .json file for --policy, got {out}")
             check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
+            out.parent.mkdir(parents=True, exist_ok=True)  # an unwritable --out fails now, not after the rollouts
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
                               args.action_steps)  # fmt: skip
@@ -207,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
                  for group in groups for run in group}  # every run checked before any rollout
         if len(tasks) != 1:
             raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
+        out.mkdir(parents=True, exist_ok=True)
         reports = [[evaluated(run, out, args) for run in group] for group in groups]
         if all(len(group) == 1 for group in reports):
             write_pair(out, [group[0] for group in reports], args)
@@ -221,6 +223,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except (FileNotFoundError, ValueError) as err:
         print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # --out that cannot be created or written
+        print(f"evaluate.py: cannot write {args.out}: {err.strerror or err}", file=sys.stderr)
         return 2
 
 

@@ -86,6 +86,9 @@ def test_resume_checks_each_episode_s_task_seed_and_whole_content(tmp_path, monk
         summary = collect("PegInHole", 2, tmp_path / "peg", seed=0, progress=False)
     assert "episode_000001.npz" in caplog.text and path.with_suffix(".npz.corrupt").exists()
     assert summary["episodes"] == 2 and read_episode(path).meta["seed"] == 1  # recorded again
+    (tmp_path / "peg" / ".episode_000001.abcd.tmp").write_bytes(b"half")  # what a SIGKILL mid-write leaves
+    collect("PegInHole", 2, tmp_path / "peg", seed=0, progress=False)
+    assert not list((tmp_path / "peg").glob(".*.tmp"))
 
 
 def test_same_seed_records_the_same_episode(tmp_path, monkeypatch):

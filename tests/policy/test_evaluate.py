@@ -166,6 +166,7 @@ def test_bad_requests_are_refused_before_the_first_rollout(runs, tmp_path, capsy
         ("--out", str(tmp_path / "r.json"), "--workers", "0"): "--episodes and --workers must be >= 1",
         ("--out", str(tmp_path / "r.json"), "--task", "NoSuch"): "unknown task 'NoSuch'",
         ("--out", str(tmp_path / "r.json"), "--task", "BimanualHandover"): "acts on 23 joints, BimanualHandover has 46",
+        ("--out", "/proc/no/such/r.json"): "cannot write",
     }
     for extra, message in cases.items():
         assert evaluate_cli.main(["--policy", policy, "--seed", "1000", *extra]) == 2, extra

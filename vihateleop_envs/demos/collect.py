@@ -309,6 +309,9 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         else:
             rows[index] = row
     out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob(".episode_*.tmp"):  # half-written by a killed run (a finished write renames its file)
+        logger.warning("removing %s left by an interrupted collection", stale.name)
+        stale.unlink()
     if not (out / "collection.json").is_file():  # written once the folder is known to hold only this collection
         _write_json(out / "collection.json", config)
     if rows:

@@ -386,6 +386,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConversionError as err:
         print(f"vihateleop-convert: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # an output folder that cannot be created or written
+        print(f"vihateleop-convert: cannot write {args.out_dir}: {err.strerror or err}", file=sys.stderr)
+        return 2
     print(json.dumps(summary, indent=2))
     return 0
 
