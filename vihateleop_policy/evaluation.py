@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
@@ -103,12 +104,12 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
 
 
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
-             inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+             inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
     task = check_request(run, task, episodes, seed, workers, videos, unknown_demo_seeds=True)  # main() decided about unknown seeds
     started = time.perf_counter()
     results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
-                           action_steps=action_steps)  # fmt: skip
+                           action_steps=action_steps, device=device)  # fmt: skip
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
@@ -123,6 +124,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
         "workers": workers,
         "inference_steps": inference_steps,
         "action_steps": action_steps,
+        "device": resolve_device(device),
         "machine": machine(),
         "created_utc": timestamp(),
         "command": " ".join(sys.argv),
@@ -138,7 +140,7 @@ def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
     report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
-                      args.inference_steps, args.action_steps)  # fmt: skip
+                      args.inference_steps, args.action_steps, args.device)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -182,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
+    parser.add_argument("--device", default="auto", help="where the policy runs: auto (a GPU if present; default), cpu, cuda, cuda:N")
     parser.add_argument("--unknown-demo-seeds", action="store_true",
                         help="evaluate a run whose demonstration seeds are unknown (the overlap check is then skipped)")
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
@@ -195,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
             out.parent.mkdir(parents=True, exist_ok=True)  # an unwritable --out fails now, not after the rollouts
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
-                              args.action_steps)  # fmt: skip
+                              args.action_steps, args.device)  # fmt: skip
             write_json(out, report)
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0

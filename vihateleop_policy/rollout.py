@@ -154,12 +154,13 @@ def run_episodes(
     max_steps: int | None = None,
     inference_steps: int | None = None,
     action_steps: int | None = None,
+    device: str = "cpu",
 ) -> list[EpisodeResult]:
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
     `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
     `inference_steps` and `action_steps` override the checkpoint's DDIM steps and executed
-    actions per chunk (`PolicyRunner`).
+    actions per chunk (`PolicyRunner`); `device` is where the policy runs ("auto": a GPU if any).
     """
     import gymnasium as gym
     from gymnasium.vector import AutoresetMode
@@ -168,7 +169,9 @@ def run_episodes(
     import vihateleop_envs
 
     torch.set_num_threads(1)
-    runner = PolicyRunner(checkpoint, workers, inference_steps=inference_steps, action_steps=action_steps)
+    from vihateleop_policy.device import resolve_device
+
+    runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps, action_steps=action_steps)
     env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
     if max_steps is not None:
         env_kwargs["max_episode_steps"] = max_steps

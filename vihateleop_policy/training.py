@@ -44,6 +44,7 @@ import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.validation import holdout_frames, open_loop_error
 
@@ -144,14 +145,6 @@ def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, 
     return policy, train
 
 
-def _resolve_device(device: str) -> str:
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise TrainingError(f"device {device!r} requested but CUDA is not available")
-    return device
-
-
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
     """'key: old in the checkpoint, new now' for every leaf that differs between two nested dicts."""
     out = []
@@ -205,7 +198,10 @@ class Trainer:
         self.out = Path(out)
         self.train_cfg = train or TrainConfig()
         torch.set_num_threads(self.train_cfg.num_threads)
-        self.device = _resolve_device(device)
+        try:
+            self.device = resolve_device(device)
+        except ValueError as exc:
+            raise TrainingError(str(exc)) from exc
         self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
         self.rank = int(os.environ.get("RANK", "0"))
         if self.world_size > 1:

@@ -215,3 +215,15 @@ def test_the_probe_recovers_a_linear_target_and_not_noise():
     state[:, 3:6] = [[0.5, 0, 0.05], [0.5, 0, 0.08], [0.5, 0, 0.09], [0.7, 0, 0.09]]
     state[:, :3] = [[0.5, 0, 0.10], [0.5, 0, 0.10], [0.5, 0, 0.10], [0.5, 0, 0.10]]
     assert held_frames(state, np.zeros(4, int), slice(3, 6)).tolist() == [False, True, True, False]
+
+
+def test_device_names_resolve_in_one_place():
+    from vihateleop_policy.device import resolve_device
+
+    assert resolve_device("cpu") == "cpu"
+    assert resolve_device("auto") == ("cuda" if torch.cuda.is_available() else "cpu")
+    with pytest.raises(ValueError, match="auto, cpu, cuda or cuda:N"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            resolve_device("cuda:0")
