@@ -72,6 +72,8 @@ class TrainConfig:
         checkpoint_every: steps between checkpoints (a killed run loses at most this many).
         log_every: steps between loss rows.
         seed: seeds the model initialisation, the window order and the diffusion noise.
+        bf16: run the forward pass under bfloat16 autocast (weights, optimiser and loss reduction
+            stay float32); for GPUs, where it roughly halves the step time of large configs.
         holdout_episodes: the last k episodes of the dataset are not trained on; the open-loop
             error of the EMA policy on every 10th of their frames is logged at each checkpoint.
         num_threads: torch CPU threads (1 on 2-core machines shared with simulation).
@@ -93,6 +95,7 @@ class TrainConfig:
     log_every: int = 20
     seed: int = 0
     holdout_episodes: int = 0
+    bf16: bool = False
     num_threads: int = 1
     action_lowpass_hz: float | None = None
 
@@ -413,7 +416,8 @@ class Trainer:
         indices = self.sampler.next_indices()[self.rank :: self.world_size]
         batch = self.preprocessor(self.dataset.batch(indices))
         self.policy.train()
-        loss, _ = self.model(batch, generator=self.generator)
+        with torch.autocast(self.device.split(":")[0], dtype=torch.bfloat16, enabled=self.train_cfg.bf16):
+            loss, _ = self.model(batch, generator=self.generator)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.train_cfg.grad_clip_norm)

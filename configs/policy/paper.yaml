@@ -23,3 +23,4 @@ train:
   checkpoint_every: 5000
   log_every: 100
   num_threads: 8
+  bf16: true

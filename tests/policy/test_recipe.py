@@ -227,3 +227,11 @@ def test_device_names_resolve_in_one_place():
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="CUDA is not available"):
             resolve_device("cuda:0")
+
+
+def test_bf16_autocast_trains(tiny_dataset, tmp_path):
+    train = TrainConfig(steps=60, batch_size=16, lr=2e-3, warmup_steps=5, checkpoint_every=60, log_every=20, bf16=True)
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, train, "cpu")
+    trainer.run(progress=False)
+    assert trainer.history[-1]["loss"] < trainer.history[0]["loss"]
+    assert all(p.dtype == torch.float32 for p in trainer.policy.parameters())
