@@ -58,6 +58,7 @@ def write_text_atomic(path: Path | str, text: str) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; these are ordinary data files
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)

@@ -26,7 +26,7 @@ WEIGHTS = "model.safetensors"
 
 def export_policy(run: str | Path, dest: str | Path, half: bool = True) -> Path:
     """Copy `run`'s final checkpoint to `dest` (replacing an earlier export there), weights in float16."""
-    from vihateleop_envs.files import UnsafeOutputError, check_output
+    from vihateleop_envs.files import check_output
 
     run, dest = Path(run), Path(dest)
     source = run / "final" if (run / "final").is_dir() else run

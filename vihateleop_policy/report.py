@@ -8,6 +8,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from vihateleop_envs.files import write_text_atomic
 from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilson_interval
 
 MODALITY_LABEL = {"vision": "Vision", "visual_tactile": "Visual-Tactile"}
@@ -18,11 +19,7 @@ def machine() -> str:
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=str))
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, json.dumps(payload, indent=2, default=str))
 
 
 def compare(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:

@@ -35,7 +35,7 @@ import math
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,108 +44,15 @@ import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
+from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
+    BUDGET_KEYS, EXECUTION_KEYS, OPTIMISER_KEYS, POLICY_KEYS, TRAIN_KEYS, TrainConfig, TrainingError, load_run_config,
+)
 from vihateleop_policy.validation import holdout_frames, open_loop_error
 
 logger = logging.getLogger("vihateleop.train")
-
-
-class TrainingError(ValueError):
-    """A run cannot start or resume: bad config, unsuitable dataset, mismatched checkpoint."""
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Optimisation settings (the policy's own settings live in `ViTacDiffusionConfig`).
-
-    Attributes:
-        steps: optimisation steps in all (a resumed run continues up to this number).
-        epochs: when set, the budget in passes over the dataset's frames instead:
-            steps = ceil(epochs * frames / batch_size), derived when the dataset is known (the
-            run's config.json records both).
-        batch_size: windows per step.
-        lr, weight_decay, betas: AdamW.
-        warmup_steps: linear warm-up before the cosine decay to 0 at `steps`.
-        grad_clip_norm: global gradient-norm clip.
-        ema_decay: EMA of the weights, with the usual warm-up min(decay, (1 + t) / (10 + t)).
-        checkpoint_every: steps between checkpoints (a killed run loses at most this many).
-        log_every: steps between loss rows.
-        seed: seeds the model initialisation, the window order and the diffusion noise.
-        bf16: run the forward pass under bfloat16 autocast (weights, optimiser and loss reduction
-            stay float32); for GPUs, where it roughly halves the step time of large configs.
-        holdout_episodes: the last k episodes of the dataset are not trained on; the open-loop
-            error of the EMA policy on every 10th of their frames is logged at each checkpoint.
-        num_threads: torch CPU threads (1 on 2-core machines shared with simulation).
-        action_lowpass_hz: train on action targets low-passed at this cutoff (zero-phase,
-            `data.lowpass_actions`); None keeps the recorded targets. For teleoperated demos, whose
-            targets carry tremor and tracking noise above the few hertz of deliberate motion.
-    """
-
-    steps: int = 2000
-    epochs: float | None = None
-    batch_size: int = 64
-    lr: float = 1e-4
-    weight_decay: float = 1e-6
-    betas: tuple[float, float] = (0.95, 0.999)
-    warmup_steps: int = 100
-    grad_clip_norm: float = 1.0
-    ema_decay: float = 0.995
-    checkpoint_every: int = 500
-    log_every: int = 20
-    seed: int = 0
-    holdout_episodes: int = 0
-    bf16: bool = False
-    num_threads: int = 1
-    action_lowpass_hz: float | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "checkpoint_every", "log_every", "num_threads"):
-            if int(getattr(self, name)) < 1:
-                raise TrainingError(f"train.{name} must be >= 1, got {getattr(self, name)}")
-        if self.epochs is not None and not self.epochs > 0:
-            raise TrainingError(f"train.epochs must be > 0 (or unset), got {self.epochs}")
-        if not 0 <= self.ema_decay < 1:
-            raise TrainingError(f"train.ema_decay must lie in [0, 1), got {self.ema_decay}")
-
-
-OPTIMISER_KEYS = {f.name for f in fields(ViTacDiffusionConfig) if f.name.startswith(("optimizer_", "scheduler_"))}
-"""The policy config's optimiser presets (read by LeRobot's tools): set from `TrainConfig`, never on their own."""
-POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - OPTIMISER_KEYS - {
-    "input_features", "output_features", "device", "modality", "push_to_hub", "repo_id", "pretrained_path",
-}  # fmt: skip
-TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
-EXECUTION_KEYS = {"num_threads", "log_every", "checkpoint_every"}
-"""Train settings that do not change what a run computes; a resumed run may use others."""
-BUDGET_KEYS = {"steps", "epochs"}
-"""A resumed run may be given a larger budget: it is extended (`Trainer.load_checkpoint`)."""
-
-
-def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Policy and train overrides from a YAML file with top-level `policy:` and `train:` sections.
-
-    Raises:
-        TrainingError: for unknown sections or keys (each named with the valid choices).
-    """
-    if path is None:
-        return {}, {}
-    import yaml
-
-    raw = yaml.safe_load(Path(path).read_text()) or {}
-    unknown = set(raw) - {"policy", "train", "description"}
-    if unknown:
-        raise TrainingError(f"{path}: unknown sections {sorted(unknown)}; allowed: policy, train, description")
-    policy, train = raw.get("policy") or {}, raw.get("train") or {}
-    for section, values, allowed in (("policy", policy, POLICY_KEYS), ("train", train, TRAIN_KEYS)):
-        bad = sorted(set(values) - allowed)
-        if bad:
-            raise TrainingError(f"{path}: unknown {section} keys {bad}; allowed: {sorted(allowed)}")
-    for key, value in list(policy.items()):
-        if isinstance(value, list):
-            policy[key] = tuple(value)
-    if "betas" in train:
-        train["betas"] = tuple(train["betas"])
-    return policy, train
 
 
 def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
@@ -175,12 +82,6 @@ def _atomic_dir_replace(tmp: Path, final: Path) -> None:
         shutil.rmtree(old)
     else:
         os.replace(tmp, final)
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class Trainer:
@@ -343,7 +244,7 @@ class Trainer:
         self.postprocessor.save_pretrained(tmp / "pretrained_model")
         torch.save(state, tmp / "training_state.pt")
         _atomic_dir_replace(tmp, ckpt_root / name)
-        _write_text_atomic(ckpt_root / "last", name)
+        write_text_atomic(ckpt_root / "last", name)
         self._barrier()
         return ckpt_root / name
 
@@ -438,7 +339,7 @@ class Trainer:
         elif (self.out / "checkpoints" / "last").exists():
             raise TrainingError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
         if self.rank == 0:
-            _write_text_atomic(self.out / "config.json", json.dumps(self.run_config, indent=2, default=str))
+            write_text_atomic(self.out / "config.json", json.dumps(self.run_config, indent=2, default=str))
         tc = self.train_cfg
         bar = tqdm(total=tc.steps, initial=self.step, desc=f"train {self.policy_cfg.modality}", unit="step", disable=not progress or self.rank != 0)
         window_start, window_steps, losses = time.perf_counter(), 0, []

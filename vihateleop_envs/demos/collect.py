@@ -38,6 +38,7 @@ import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode, write_episode
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.files import write_text_atomic
 
 if TYPE_CHECKING:
     from vihateleop_envs.demos.operators import OperatorConfig
@@ -234,9 +235,7 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
 
 
 def _write_json(path: Path, payload: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(payload, indent=2))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(payload, indent=2))
 
 
 def _existing(out: Path, index: int, config: dict[str, Any]) -> dict[str, Any] | None:
