@@ -1,10 +1,12 @@
 """The main job: demonstrations -> LeRobot dataset -> trained policy -> rollout report, small scale.
 
-    python pipeline.py [--task PegInHole] [--demos 8] [--steps 400] [--eval-episodes 10]
-        [--modality visual_tactile] [--out outputs/pipeline]
+    python pipeline.py [--task PegInHole] [--source operator] [--demos 20] [--steps 4000]
+        [--eval-episodes 10] [--modality visual_tactile] [--out outputs/pipeline]
 
-1. collect `--demos` demonstrations with the scripted expert (seeds 0..) into <out>/raw;
-2. convert them into a LeRobot dataset <out>/lerobot;
+1. collect `--demos` demonstrations (seeds 0..) into <out>/raw<_source>: by the synthetic
+   operators through the whole teleop stack with haptics on (`--source operator`, the default),
+   or by the scripted experts (`expert`);
+2. convert them into a LeRobot dataset <out>/lerobot_<source>_<demos>demos;
 3. train the policy for `--steps` steps into <out>/run_<modality>_<task>_<demos>demos_<steps>steps_<config>;
 4. evaluate its final checkpoint on `--eval-episodes` episodes (seeds 1000..) with 2 rendered,
    writing <run>/eval.json and <run>/eval/videos/.
@@ -29,8 +31,9 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="pipeline.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="PegInHole")
-    parser.add_argument("--demos", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--source", choices=["operator", "expert"], default="operator", help="who demonstrates")
+    parser.add_argument("--demos", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--modality", default="visual_tactile", choices=["visual_tactile", "vision"])
     parser.add_argument("--config", default="configs/policy/cpu-small.yaml")
@@ -46,23 +49,32 @@ def main(argv: list[str] | None = None) -> int:
 
     from vihateleop_policy import evaluation as evaluate_cli
     from vihateleop_envs.demos.collect import collect
-    from vihateleop_envs.demos.convert import convert
+    from vihateleop_envs.demos.convert import convert, dataset_provenance
+    from vihateleop_envs.demos.format import episode_path
     from vihateleop_policy.training import Trainer, TrainConfig, TrainingError, load_run_config
 
     started = time.perf_counter()
     out = args.out
-    print(f"[1/4] collecting {args.demos} {args.task} demonstrations (scripted expert) -> {out / 'raw'}")
-    demos = collect(args.task, args.demos, out / "raw", seed=0, workers=2)
+    raw = out / ("raw" if args.source == "expert" else f"raw_{args.source}")
+    who = "synthetic operator, haptics on" if args.source == "operator" else "scripted expert"
+    print(f"[1/4] collecting {args.demos} {args.task} demonstrations ({who}) -> {raw}")
+    demos = collect(args.task, args.demos, raw, seed=0, source=args.source, workers=2, haptics=True if args.source == "operator" else None)
     print(f"      {demos['successes']}/{demos['episodes']} successful")
-    print(f"[2/4] converting to a LeRobot dataset -> {out / 'lerobot'}")
-    dataset = convert(out / "raw", out / "lerobot", only_success=True, overwrite=True)
+    data = out / f"lerobot_{args.source}_{args.demos}demos"
+    wanted = [episode_path(raw, r["index"]).name for r in demos["episodes_detail"] if r["success"]]
+    if dataset_provenance(data).get("episodes") == wanted:  # converted from exactly these episodes already
+        print(f"[2/4] the LeRobot dataset {data} is up to date")
+        dataset = {"frames": json.loads((data / "meta" / "info.json").read_text())["total_frames"]}
+    else:
+        print(f"[2/4] converting to a LeRobot dataset -> {data}")
+        dataset = convert(raw, data, only_success=True, overwrite=True)
     policy_overrides, train_overrides = load_run_config(args.config)
     budget = {"steps": args.steps, "epochs": None, "checkpoint_every": max(1, args.steps // 2), "num_threads": args.threads}
     train = dataclasses.replace(TrainConfig(), **(train_overrides | budget))
-    run_dir = out / f"run_{args.modality}_{args.task}_{args.demos}demos_{args.steps}steps_{Path(args.config).stem}"
+    run_dir = out / f"run_{args.modality}_{args.task}_{args.source}_{args.demos}demos_{args.steps}steps_{Path(args.config).stem}"
     print(f"[3/4] training the {args.modality} policy for {args.steps} steps -> {run_dir}")
     try:
-        trainer = Trainer(out / "lerobot", run_dir, args.modality, policy_overrides, train)
+        trainer = Trainer(data, run_dir, args.modality, policy_overrides, train)
         trainer.run(resume=(run_dir / "checkpoints" / "last").exists())
     except TrainingError as err:
         print(f"pipeline.py: {err}", file=sys.stderr)
@@ -77,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     report = json.loads((run_dir / "eval.json").read_text())
     videos = sorted((run_dir / "eval" / "videos").glob("*.mp4"))
     print(json.dumps({
-        "dataset": str(out / "lerobot"), "dataset_frames": dataset["frames"], "checkpoint": str(run_dir / "final"),
+        "dataset": str(data), "dataset_frames": dataset["frames"], "checkpoint": str(run_dir / "final"),
         "loss_curve": str(run_dir / "loss.png"), "report": str(run_dir / "eval.json"),
         "success_rate": report["summary"]["success_rate"], "videos": [str(v) for v in videos],
         "wall_time_min": round((time.perf_counter() - started) / 60, 1),

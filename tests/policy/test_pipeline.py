@@ -16,16 +16,16 @@ def _files(root):
 @pytest.mark.slow
 def test_pipeline_runs_end_to_end_and_another_modality_keeps_the_first_run(tmp_path, capsys):
     out = tmp_path / "job"
-    common = ["--task", "ChipGrasp", "--demos", "1", "--steps", "2", "--eval-episodes", "1", "--out", str(out)]
+    common = ["--task", "ChipGrasp", "--source", "expert", "--demos", "1", "--steps", "2", "--eval-episodes", "1", "--out", str(out)]
     assert pipeline.main(common) == 0
     printed = capsys.readouterr().out
     summary = json.loads(printed[printed.rindex('{\n  "dataset"') :])
-    run = out / "run_visual_tactile_ChipGrasp_1demos_2steps_cpu-small"
+    run = out / "run_visual_tactile_ChipGrasp_expert_1demos_2steps_cpu-small"
     assert summary["checkpoint"] == str(run / "final") and (run / "eval.json").is_file()
     first = _files(run)
     assert pipeline.main(common + ["--modality", "vision"]) == 0
     assert _files(run) == first  # the visual-tactile run is untouched
-    assert json.loads((out / "run_vision_ChipGrasp_1demos_2steps_cpu-small" / "eval.json").read_text())["modality"] == "vision"
+    assert json.loads((out / "run_vision_ChipGrasp_expert_1demos_2steps_cpu-small" / "eval.json").read_text())["modality"] == "vision"
     with pytest.raises(SystemExit):
         pipeline.main(common[:-2] + ["--demos", "0", "--out", str(out)])
     assert "--demos must be >= 1" in capsys.readouterr().err
