@@ -35,7 +35,7 @@ import math
 import os
 import shutil
 import time
-from dataclasses import asdict, replace
+from dataclasses import MISSING, asdict, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +51,9 @@ from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and fri
     BUDGET_KEYS, EXECUTION_KEYS, OPTIMISER_KEYS, POLICY_KEYS, TRAIN_KEYS, TrainConfig, TrainingError, load_run_config,
 )
 from vihateleop_policy.validation import holdout_frames, open_loop_error
+
+TRAIN_DEFAULTS = asdict(TrainConfig())
+POLICY_DEFAULTS = {f.name: f.default for f in fields(ViTacDiffusionConfig) if f.name in POLICY_KEYS and f.default is not MISSING}
 
 logger = logging.getLogger("vihateleop.train")
 
@@ -273,8 +276,10 @@ class Trainer:
         saved = state["run_config"]
 
         def results_affecting(config: dict) -> dict:  # how often to log or save, and threads, may change; the budget may grow
-            train = {k: v for k, v in (config.get("train") or {}).items() if k not in EXECUTION_KEYS | BUDGET_KEYS}
-            return {"modality": config.get("modality"), "policy": config.get("policy"), "train": train}
+            # A setting added to the code after a checkpoint was made counts as its default there.
+            train = TRAIN_DEFAULTS | (config.get("train") or {})
+            train = {k: v for k, v in train.items() if k not in EXECUTION_KEYS | BUDGET_KEYS}
+            return {"modality": config.get("modality"), "policy": POLICY_DEFAULTS | (config.get("policy") or {}), "train": train}
 
         differences = _differences(results_affecting(saved), results_affecting(self.run_config))
         for key in ("dataset", "dataset_frames", "dataset_fingerprint"):

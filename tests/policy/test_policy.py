@@ -208,3 +208,15 @@ def test_a_truncated_checkpoint_falls_back_to_the_one_before(tiny_dataset, tmp_p
     (tmp_path / "run" / "checkpoints" / "step_000002" / "training_state.pt").write_bytes(b"")
     with pytest.raises(TrainingError, match="no readable checkpoint"):
         Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu").load_checkpoint()
+
+
+def test_a_checkpoint_from_before_a_new_setting_resumes_with_its_default(tiny_dataset, tmp_path):
+    config = dataclasses.replace(FAST, steps=2, checkpoint_every=2, log_every=1)
+    Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, config, "cpu").run(progress=False)
+    path = tmp_path / "run" / "checkpoints" / "step_000002" / "training_state.pt"
+    state = torch.load(path, weights_only=False)
+    del state["run_config"]["train"]["bf16"], state["run_config"]["policy"]["scene_context"]  # an older code version
+    torch.save(state, path)
+    resumed = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, dataclasses.replace(config, steps=3), "cpu")
+    resumed.run(resume=True, progress=False)
+    assert resumed.step == 3
