@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
-#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  CONFIG=configs/policy/cpu-small.yaml
+#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  CONFIG=configs/policy/cpu-small.yaml
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
@@ -9,13 +9,16 @@
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
 # same EPISODES episodes (seeds 1000..); the comparison treats training runs as the units
 # (evaluate.py --compare with comma-separated runs); learning curves of the first seed's runs on
-# 20 diagnostic episodes (seeds 5000-5019) in curves/. Every stage resumes where it stopped.
+# 20 diagnostic episodes (seeds 5000-5019) in curves/; VIDEOS rollout videos of each first-seed
+# policy (their own short evaluation, since rendering the visual meshes costs more than the
+# simulation). Every stage resumes where it stopped.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
 seeds=(${SEEDS:-0 1 2})
 epochs="${EPOCHS:-40}"
 episodes="${EPISODES:-100}"
+videos="${VIDEOS:-2}"
 config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"
 mkdir -p logs
@@ -50,7 +53,13 @@ for task in ${tasks[@]}; do
   done
   join() { local IFS=,; echo "$*"; }
   .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
-    --episodes "$episodes" --seed 1000 --workers 2 --videos 2 --out "$results"
+    --episodes "$episodes" --seed 1000 --workers 2 --out "$results"
   .venv/bin/vihateleop-curve "runs/${tag}_vision_s${seeds[0]}" "runs/${tag}_visual_tactile_s${seeds[0]}" \
     --episodes 20 --seed 5000 --workers 2 --every 4 --out "$results/curves"
+  if [ "$videos" -gt 0 ]; then
+    for modality in vision visual_tactile; do
+      .venv/bin/python evaluate.py --policy "$results/policies/${modality}_s${seeds[0]}" --episodes "$videos" --seed 1000 \
+        --workers 1 --videos "$videos" --out "$results/videos/${modality}_s${seeds[0]}.json" > /dev/null
+    done
+  fi
 done
