@@ -131,6 +131,14 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
     }
 
 
+def _writable(folder: Path) -> None:
+    """Create the output folder now, so that an unwritable --out fails before the rollouts."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot write to {folder}: {exc.strerror or exc}") from exc
+
+
 def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
@@ -195,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             if out.suffix != ".json" or out.is_dir():
                 raise ValueError(f"--out must be a .json file for --policy, got {out}")
             check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
-            out.parent.mkdir(parents=True, exist_ok=True)  # an unwritable --out fails now, not after the rollouts
+            _writable(out.parent)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
                               args.action_steps, args.device)  # fmt: skip
@@ -211,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
                  for group in groups for run in group}  # every run checked before any rollout
         if len(tasks) != 1:
             raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
-        out.mkdir(parents=True, exist_ok=True)
+        _writable(out)
         reports = [[evaluated(run, out, args) for run in group] for group in groups]
         if all(len(group) == 1 for group in reports):
             write_pair(out, [group[0] for group in reports], args)

@@ -111,8 +111,10 @@ def test_unplugging_never_blocks_and_the_device_is_picked_up_again(tmp_path):
         assert per_call_ms < 1.0
         replugged = FakeDevice()
         link.symlink_to(replugged.path)
-        time.sleep(0.06)
-        assert sink.send(np.array([4.0, 5.0, 6.0]))
+        deadline = time.perf_counter() + 2.0  # a reconnect is tried every 0.05 s; give a loaded machine time
+        while not sink.send(np.array([4.0, 5.0, 6.0])) and time.perf_counter() < deadline:
+            time.sleep(0.01)
+        assert sink.connected
         assert replugged.read() == [(4, 5, 6)]
         assert sink.connections == 2
         replugged.unplug()
