@@ -309,3 +309,30 @@ def test_seed_permutation_test_limits_and_bad_input():
     assert seed_permutation_test(perfect_first, perfect_first).permutation_p == 1.0
     with pytest.raises(ValueError, match="same episodes"):
         seed_permutation_test(np.zeros((3, 10), bool), np.zeros((3, 9), bool))
+
+
+@pytest.mark.slow
+def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    repo = Path(__file__).resolve().parents[2]
+    out = tmp_path / "r.json"
+    command = [sys.executable, str(repo / "evaluate.py"), "--policy", str(runs["vision"]), "--episodes", "4", "--seed", "1000",
+               "--workers", "1", "--device", "cpu", "--out", str(out)]  # fmt: skip
+    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    seen = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: process.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 240
+    while time.time() < deadline and "episodes=1/4" not in "".join(seen):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == 130
+    reader.join(timeout=5)
+    partial = json.loads((tmp_path / "r.partial.json").read_text())
+    assert len(partial["episodes_detail"]) >= 1 and partial["interrupted"] and not out.exists()
+    assert "finished episodes are in" in "".join(seen)

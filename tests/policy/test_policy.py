@@ -220,3 +220,43 @@ def test_a_checkpoint_from_before_a_new_setting_resumes_with_its_default(tiny_da
     resumed = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, dataclasses.replace(config, steps=3), "cpu")
     resumed.run(resume=True, progress=False)
     assert resumed.step == 3
+
+
+@pytest.mark.slow
+def test_train_py_killed_with_sigkill_resumes_to_the_weights_of_an_uninterrupted_run(tiny_dataset, tmp_path):
+    """A real process, a real SIGKILL after its first checkpoint: `--resume` ends where a run that
+    was never interrupted ends, bit for bit."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import yaml
+    from safetensors.torch import load_file
+
+    config = tmp_path / "tiny.yaml"
+    policy = {k: list(v) if isinstance(v, tuple) else v for k, v in TINY_POLICY.items()}
+    config.write_text(yaml.safe_dump({"policy": policy, "train": {"steps": 400, "batch_size": 8, "checkpoint_every": 40, "log_every": 20}}))
+    repo = Path(__file__).resolve().parents[2]
+
+    def train(out: Path, resume: bool = False) -> subprocess.Popen:
+        command = [sys.executable, str(repo / "train.py"), "--dataset", str(tiny_dataset), "--out", str(out), "--config", str(config),
+                   "--device", "cpu"] + (["--resume"] if resume else [])  # fmt: skip
+        return subprocess.Popen(command, cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    straight = train(tmp_path / "straight")
+    killed = train(tmp_path / "killed")
+    deadline = time.time() + 120
+    while time.time() < deadline and not (tmp_path / "killed" / "checkpoints" / "last").exists():
+        time.sleep(0.1)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert not (tmp_path / "killed" / "final").exists(), "the run finished before it could be killed"
+    resumed = train(tmp_path / "killed", resume=True)
+    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()[-2000:]
+    assert "resumed" in resumed.stderr.read()
+    assert straight.wait(timeout=300) == 0
+    a = load_file(tmp_path / "straight" / "final" / "model.safetensors")
+    b = load_file(tmp_path / "killed" / "final" / "model.safetensors")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
