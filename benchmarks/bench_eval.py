@@ -26,7 +26,7 @@ def measure(policy: str, task: str | None, episodes: int) -> dict:
         t0 = time.perf_counter()
         results = run_episodes(checkpoint, task, episodes, seed=5000, workers=workers, progress=False)
         minutes = (time.perf_counter() - t0) / 60
-        steps = sum(r.length for r in results)
+        steps = sum(r.n_steps for r in results)
         rates[workers] = {"episodes_per_min": round(episodes / minutes, 2), "mean_steps": steps / episodes,
                           "episode_steps_per_s": round(steps / (60 * minutes), 1)}  # fmt: skip
     return {"policy": policy, "task": task, "episodes": episodes, "workers": rates,

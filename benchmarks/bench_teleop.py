@@ -129,7 +129,7 @@ def bench_loop(task: str, frames: np.ndarray, steps: int) -> dict:
     env = gym.make(vihateleop_envs.env_id(task))
     source = ReplayInput.from_keypoints(frames, fps=30.0, wrist=Pose([0.0, 0.0, 1.0]), loop=True,
                                         mirror_to_left=len(env.unwrapped.robots) == 2)  # fmt: skip
-    session = TeleopSession(env, source, task=task)
+    session = TeleopSession(env, source)
     session.reset(seed=0)
     for _ in range(5):
         session.step()

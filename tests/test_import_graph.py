@@ -8,16 +8,18 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = {
-    "": 0, "errors": 0, "files": 0, "stats": 0,
+    "": 0, "errors": 0, "extras": 0, "files": 0, "stats": 0,
     "assets": 1, "scene": 1, "robot": 1, "kinematics": 1, "rendering": 1, "contacts": 1, "grasping": 1,
     "sensors": 2,
-    "env": 3, "tasks": 3,
+    "env": 3, "episode": 3, "tasks": 3,
     "teleop": 4,
     "demos": 5,
     "study": 6,
     "showcase": 7,
 }  # fmt: skip
 """Layer of each part of vihateleop_envs (its first dotted name after the package)."""
+REGISTRATION = ("vihateleop_envs.__init__", "vihateleop_envs.tasks")
+"""The one allowed exception: importing the package registers its tasks with Gymnasium."""
 
 
 def _imports(path: Path) -> list[tuple[str, int]]:
@@ -44,7 +46,7 @@ def test_the_env_package_never_imports_upwards_or_the_policy():
             where = f"{path.relative_to(REPO)}:{line} imports {module}"
             if module.startswith("vihateleop_policy"):
                 problems.append(f"{where}: the envs never depend on the policy")
-            elif _layer(module) > _layer(own.replace(".__init__", "")):
+            elif _layer(module) > _layer(own.replace(".__init__", "")) and (own, module) != REGISTRATION:
                 problems.append(f"{where}: upward (layer {_layer(own)} -> {_layer(module)})")
     assert not problems, "\n".join(problems)
 

@@ -14,17 +14,7 @@ __version__ = "0.1.0"
 
 import gymnasium as gym
 
-TASKS: dict[str, str] = {
-    "PegInHole": "vihateleop_envs.tasks.peg_in_hole:PegInHoleEnv",
-    "CubeStack": "vihateleop_envs.tasks.cube_stack:CubeStackEnv",
-    "FruitPlace": "vihateleop_envs.tasks.fruit_place:FruitPlaceEnv",
-    "BimanualHandover": "vihateleop_envs.tasks.bimanual_handover:BimanualHandoverEnv",
-    "EggTransfer": "vihateleop_envs.tasks.egg_transfer:EggTransferEnv",
-    "ChipGrasp": "vihateleop_envs.tasks.chip_grasp:ChipGraspEnv",
-}
-"""Task name -> entry point; the Gymnasium id is `ViHaTeleop/<name>-v0`."""
-
-_EPISODE_STEPS = {"PegInHole": 800, "CubeStack": 1200, "FruitPlace": 900, "BimanualHandover": 800, "EggTransfer": 600, "ChipGrasp": 600}
+from vihateleop_envs.tasks import TASKS  # noqa: E402  (after MUJOCO_GL is chosen: the tasks import MuJoCo)
 
 
 def env_id(task: str) -> str:
@@ -34,6 +24,6 @@ def env_id(task: str) -> str:
     return f"ViHaTeleop/{task}-v0"
 
 
-for _task, _entry in TASKS.items():
+for _task, _cls in TASKS.items():
     if env_id(_task) not in gym.registry:
-        gym.register(id=env_id(_task), entry_point=_entry, max_episode_steps=_EPISODE_STEPS[_task])
+        gym.register(id=env_id(_task), entry_point=f"{_cls.__module__}:{_cls.__name__}", max_episode_steps=_cls.episode_steps())

@@ -77,14 +77,24 @@ class ViHaTeleopEnv(gym.Env):
     """Base class; see the module docstring for spaces and episodes, each task for the rest."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    task_name: ClassVar[str] = ""
+    """The registered name ("PegInHole": Gymnasium id "ViHaTeleop/PegInHole-v0"); empty in base classes."""
     bimanual: ClassVar[bool] = False
     episode_s: ClassVar[float] = 30.0
+    retarget_parallelism: ClassVar[bool] = True
+    """The teleop retargeter's fingertip-parallelism term for this task (the paper's rule: on for
+    pinch grasps, off for power grasps)."""
     task_description: ClassVar[str] = ""
     crop_min_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_min_m
     crop_max_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_max_m
     settle_s: ClassVar[float] = 0.1
     privileged_bodies: ClassVar[tuple[str, ...]] = ()
     privileged_target_dim: ClassVar[int] = 0
+
+    @classmethod
+    def episode_steps(cls) -> int:
+        """Control steps in the time limit (`episode_s` at the 20 Hz control rate)."""
+        return round(cls.episode_s / SceneConfig.control_dt_s)
 
     def __init__(
         self,
@@ -115,7 +125,7 @@ class ViHaTeleopEnv(gym.Env):
         self.robots = [ArmHand.from_model(self.model, side) for side in self.scene_config.sides]
         self.n_substeps = self.scene_config.n_substeps
         self.control_dt_s = self.scene_config.control_dt_s
-        self.max_episode_steps = round(self.episode_s / self.control_dt_s)
+        self.max_episode_steps = round(self.episode_s / self.control_dt_s)  # episode_steps() at this scene's rate
 
         rows, cols = tactile_resolution
         self.tactile = TactileSensor(self.model, self.robots, TactileConfig(rows=rows, cols=cols))

@@ -15,3 +15,7 @@ class ConfigError(ViHaTeleopError, ValueError):
 
 class InvalidActionError(ViHaTeleopError, ValueError):
     """A command (joint targets) has the wrong shape or holds NaN / inf."""
+
+
+class MissingExtraError(ViHaTeleopError, ImportError):
+    """A feature needs an optional dependency (an extra of the package) that is not installed."""

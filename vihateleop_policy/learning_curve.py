@@ -93,8 +93,7 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
     """Evaluate every `every`-th checkpoint of `run` (and always the last), or those at `steps`;
     returns the curve dict written to its JSON file. `max_steps` shortens the episodes (checks only)."""
     from vihateleop_policy.report import machine, write_json
-    from vihateleop_policy.rollout import mean_progress, run_episodes
-    from vihateleop_envs.stats import wilson_interval
+    from vihateleop_policy.rollout import run_episodes, summarise
 
     info = run_info(run)
     check_diagnostic_seeds(info, seed, episodes)
@@ -128,10 +127,10 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
         if row is not None and (row.get("checkpoint_sha1"), row.get("workers"), row.get("max_steps")) == (sha1, workers, max_steps):
             continue
         results = run_episodes(checkpoint, info.task, episodes, seed, workers, progress=progress, max_steps=max_steps)
-        k = sum(r.success for r in results)
-        low, high = wilson_interval(k, episodes)
-        rows[step] = {"step": step, "passes": round(info.passes(step), 3), "successes": k, "success_rate": k / episodes,
-                      "wilson_95": [low, high], "mean_progress": mean_progress(results), "checkpoint_sha1": sha1,
+        summary = summarise(results)
+        rows[step] = {"step": step, "passes": round(info.passes(step), 3), "successes": summary["successes"],
+                      "success_rate": summary["success_rate"], "wilson_95": summary["wilson_95"],
+                      "mean_progress": summary["mean_progress"], "checkpoint_sha1": sha1,
                       "workers": workers, "max_steps": max_steps, "outcomes": [r.success for r in results]}  # fmt: skip
         write_json(path, header | {"rows": [rows[s] for s in sorted(rows)]})
     result = header | {"rows": [rows[s] for s in sorted(rows)]}

@@ -21,6 +21,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from vihateleop_envs.episode import EpisodeOutcome, OutcomeTracker
+from vihateleop_envs.episode import summarise as summarise_outcomes
+
 ENV_TO_POLICY = {
     "agent_pos": "observation.state",
     "point_cloud": "observation.point_cloud",
@@ -37,25 +40,20 @@ class EvaluationInterrupted(KeyboardInterrupt):
         self.results = results
 
 
-@dataclass
-class EpisodeResult:
+@dataclass(kw_only=True)
+class EpisodeResult(EpisodeOutcome):
+    """An evaluated episode: its index in the evaluation, its seed, and its `EpisodeOutcome`."""
+
     index: int
     seed: int
-    success: bool
-    failure: str | None
-    length: int
-    completion_time_s: float | None
-    peak_contact_force_n: float
-    """Largest normal force on any pad face during the episode (N)."""
-    peak_finger_force_n: float | None
-    """Fragile tasks: the largest single-finger force on the object (N, checked at 500 Hz)."""
-    progress: dict[str, float] | None = None
-    """How far the episode got: the largest value of each dense reward term over the episode (the
-    task docstrings define them; e.g. PegInHole `lift` 1 once the tube cleared the rim, CubeStack
-    `stacked` cubes on the tower, FruitPlace `in_basket` fruits). Shows where failed episodes stop."""
+
+    @classmethod
+    def of(cls, index: int, seed: int, outcome: EpisodeOutcome) -> EpisodeResult:
+        return cls(index=index, seed=seed, **asdict(outcome))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        row = asdict(self)
+        return {"index": row.pop("index"), "seed": row.pop("seed")} | row
 
 
 class PolicyRunner:
@@ -119,27 +117,18 @@ class PolicyRunner:
         return action.cpu().numpy().astype(np.float32)
 
 
-def _scalar(info: dict[str, Any], key: str, i: int, default=None):
-    if key not in info:
-        return default
-    mask = info.get(f"_{key}")
-    if mask is not None and not mask[i]:
-        return default
-    value = info[key][i]
-    return value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
-
-
-NOT_PROGRESS = {"success", "gentle"}
-"""Reward terms left out of `EpisodeResult.progress`: success is recorded already, and the fragile
-tasks' `gentle` penalty is covered by `peak_finger_force_n` (its episode maximum says nothing)."""
-
-
-def _terms(info: dict[str, Any], i: int) -> dict[str, float]:
-    """Env i's dense reward terms of this step, less `NOT_PROGRESS`."""
+def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env i's entries of a vector env's batched info (the keys `OutcomeTracker` reads)."""
+    out: dict[str, Any] = {}
+    for key in ("is_success", "failure", "truncation_reason", "pad_force_n", "peak_finger_force_n"):
+        mask = info.get(f"_{key}")
+        if key in info and (mask is None or mask[i]):
+            value = info[key][i]
+            out[key] = value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
     terms = info.get("reward_terms")
-    if not terms or not info["_reward_terms"][i]:
-        return {}
-    return {key: float(value[i]) for key, value in terms.items() if not key.startswith("_") and key not in NOT_PROGRESS}
+    if terms and info["_reward_terms"][i]:
+        out["reward_terms"] = {key: float(value[i]) for key, value in terms.items() if not key.startswith("_")}
+    return out
 
 
 def run_episodes(
@@ -197,16 +186,12 @@ def run_episodes(
             runner.reset(seeds)
             done = np.zeros(workers, bool)
             done[len(indices) :] = True  # padding envs of a short last batch
-            steps = np.zeros(workers, int)
-            first_success = [None] * workers
-            peak_pad = np.zeros(workers)
-            peak_finger = [None] * workers
-            progress: list[dict[str, float]] = [{} for _ in range(workers)]
+            trackers = [OutcomeTracker(dt) for _ in range(workers)]
             frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
             while not done.all():
                 action = runner.act(obs)
                 obs, _, terminated, truncated, info = envs.step(action)
-                if frames and steps.max() % 2 == 0:
+                if frames and max(t.n_steps for t in trackers) % 2 == 0:
                     rendered = envs.render()
                     for k in frames:
                         if not done[k]:
@@ -214,31 +199,11 @@ def run_episodes(
                 live = np.flatnonzero(~done)
                 bar.update(int(sum(1 for k in live if k < len(indices))))
                 for k in live:
-                    steps[k] += 1
-                    pads = _scalar(info, "pad_force_n", k)
-                    if pads is not None:
-                        peak_pad[k] = max(peak_pad[k], float(np.max(pads)))
-                    finger = _scalar(info, "peak_finger_force_n", k)
-                    if finger is not None:
-                        peak_finger[k] = float(finger)
-                    for key, value in _terms(info, k).items():
-                        progress[k][key] = max(progress[k].get(key, -np.inf), value)
-                    if first_success[k] is None and bool(_scalar(info, "is_success", k, False)):
-                        first_success[k] = steps[k]
-                    if terminated[k] or truncated[k]:
+                    if trackers[k].update(_env_info(info, k), terminated[k], truncated[k]):
                         done[k] = True
-                        success = first_success[k] is not None
-                        failure = None
-                        if not success:
-                            failure = _scalar(info, "failure", k) or _scalar(info, "truncation_reason", k) or ("time_limit" if truncated[k] else "unknown")
-                        outcome[k] = EpisodeResult(
-                            index=indices[k], seed=seeds[k], success=success, failure=failure, length=int(steps[k]),
-                            completion_time_s=round(first_success[k] * dt, 3) if success else None,
-                            peak_contact_force_n=round(float(peak_pad[k]), 4), peak_finger_force_n=peak_finger[k],
-                            progress={key: round(v, 4) for key, v in progress[k].items()},
-                        )  # fmt: skip
+                        outcome[k] = EpisodeResult.of(indices[k], seeds[k], trackers[k].outcome())
                         if k < len(indices):
-                            bar.update(max(0, limit - int(steps[k])))
+                            bar.update(max(0, limit - trackers[k].n_steps))
             results.extend(outcome[k] for k in range(len(indices)))
             outcome = {}
             bar.set_postfix(episodes=f"{len(results)}/{episodes}", success=f"{sum(r.success for r in results)}/{len(results)}")
@@ -263,33 +228,8 @@ def run_episodes(
 
 
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
-    from vihateleop_envs.stats import wilson_interval
-
-    n = len(results)
-    k = sum(r.success for r in results)
-    low, high = wilson_interval(k, n)
-    times = [r.completion_time_s for r in results if r.success]
-    failures: dict[str, int] = {}
-    for r in results:
-        if not r.success:
-            failures[r.failure] = failures.get(r.failure, 0) + 1
-    return {
-        "episodes": n,
-        "successes": k,
-        "success_rate": k / n if n else 0.0,
-        "wilson_95": [low, high],
-        "mean_completion_time_s": float(np.mean(times)) if times else None,
-        "failure_reasons": failures,
-        "mean_length_steps": float(np.mean([r.length for r in results])) if results else None,
-        "mean_progress": mean_progress(results),
-    }
-
-
-def mean_progress(results: list[EpisodeResult]) -> dict[str, float]:
-    """Mean over episodes of each term's per-episode maximum (for a 0/1 term: the fraction of
-    episodes that reached it; for a count such as `stacked`: the mean count reached)."""
-    keys = list(results[0].progress or {}) if results else []
-    return {key: float(np.mean([(r.progress or {}).get(key, 0.0) for r in results])) for key in keys}
+    """`vihateleop_envs.episode.summarise` of evaluated episodes."""
+    return summarise_outcomes([r.to_dict() for r in results])
 
 
 def timestamp() -> str:

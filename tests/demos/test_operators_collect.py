@@ -88,7 +88,7 @@ def test_recorded_operator_inputs_replay_to_the_recorded_actions(tmp_path, cappe
               for k in range(episode.n_steps)]  # fmt: skip
     env = gym.make(vihateleop_envs.env_id("PegInHole"))
     actions = []
-    session = TeleopSession(env, ReplayInput(frames, fps=20.0), session_config(True), task="PegInHole",
+    session = TeleopSession(env, ReplayInput(frames, fps=20.0), session_config(True),
                             recorder=lambda observation, action, frame, duties, info: actions.append(np.array(action)))  # fmt: skip
     session.reset(seed=3)
     for _ in range(episode.n_steps):

@@ -43,10 +43,10 @@ def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
     assert [r.to_dict() for r in first] == [r.to_dict() for r in again]  # same seeds and workers, same episodes
     alone = run_episodes(runs["visual_tactile"] / "final", "ChipGrasp", 3, seed=1000, workers=1, progress=False, max_steps=25)
     # another batch size rounds differently (~1e-7 rad), which 25 steps do not turn into another outcome
-    assert [(r.seed, r.success, r.length) for r in alone] == [(r.seed, r.success, r.length) for r in first]
+    assert [(r.seed, r.success, r.n_steps) for r in alone] == [(r.seed, r.success, r.n_steps) for r in first]
     assert [r.peak_contact_force_n for r in alone] == pytest.approx([r.peak_contact_force_n for r in first], abs=1e-3)
     assert [r.seed for r in first] == [1000, 1001, 1002]
-    assert all(r.length == 25 and r.failure == "time_limit" for r in first if not r.success)
+    assert all(r.n_steps == 25 and r.failure == "time_limit" for r in first if not r.success)
     summary = summarise(first)
     k = sum(r.success for r in first)
     assert summary["episodes"] == 3 and summary["successes"] == k and summary["success_rate"] == k / 3

@@ -15,7 +15,8 @@ from vihateleop_envs.teleop.inputs import HandInput, OperatorFrame, ReplayInput
 from vihateleop_envs.teleop.keypoints import to_hand_frame
 from vihateleop_envs.teleop.retargeting import Retargeter, RetargetingConfig
 from vihateleop_envs.teleop.serial_link import FrameParser, SerialSink
-from vihateleop_envs.teleop.session import PARALLELISM_BY_TASK, SessionConfig, TeleopSession
+from vihateleop_envs.tasks.peg_in_hole import PegInHoleEnv
+from vihateleop_envs.teleop.session import SessionConfig, TeleopSession
 
 STEPS = 20
 WRIST0 = np.array([0.1, 0.2, 1.0])
@@ -49,9 +50,9 @@ def _replay(keypoints: np.ndarray, dx_per_frame_m: float = 0.004, engaged_from: 
 def test_session_loop_drives_the_env_and_calls_the_recorder(peg_env, human_mano):
     keypoints = human_mano[240:240 + STEPS]  # closing into a pinch
     recorder = ListRecorder()
-    session = TeleopSession(peg_env, _replay(keypoints), task="PegInHole", recorder=recorder)
+    session = TeleopSession(peg_env, _replay(keypoints), recorder=recorder)
     observation, _ = session.reset(seed=0)
-    assert session.parallel is PARALLELISM_BY_TASK["PegInHole"]
+    assert session.parallel is PegInHoleEnv.retarget_parallelism is True
     infos = [session.step()[4] for _ in range(STEPS)]
     assert len(recorder.calls) == STEPS
     first_obs, first_action, first_frame, duties, info = recorder.calls[0]

@@ -9,7 +9,7 @@ synthetic operators (`demos/operators/`) driving the real teleoperation stack
 `demos/teleop_recording.py` with the operator inputs and the haptic duties. For operators,
 `--haptics off` withholds the vibration feedback from the operator (the session still computes
 and records the duties), and `--parallel` sets the retargeter's parallelism term (`task`: the
-paper's per-task rule, `PARALLELISM_BY_TASK`; default `on`, see `OPERATOR_SESSION`).
+paper's per-task rule, each task's `retarget_parallelism`; default `on`, see `OPERATOR_SESSION`).
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -28,7 +28,6 @@ import logging
 import os
 import sys
 import time
-from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -37,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode, write_episode
+from vihateleop_envs.episode import failure_reason, run_episode, summarise
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.files import write_text_atomic
 
@@ -65,7 +65,7 @@ def _env(task: str, render: bool):
     return _worker_envs[key]
 
 
-def run_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
+def record_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
                 parallel: str = "on") -> dict[str, Any]:  # fmt: skip
     """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
     `haptics` and `parallel` apply to the operator source only."""
@@ -86,20 +86,24 @@ def run_episode(task: str, source: str, index: int, seed: int, out: str, video: 
     recorder.start(obs)
     frames = [env.render()] if video else []
     started = time.perf_counter()
-    for step in range(env.max_episode_steps):
+
+    def step():
         action = expert.act()
-        obs, reward, terminated, truncated, info = env.step(action)
-        recorder.record(action, obs, reward, terminated, truncated, info)
-        if video and step % 2 == 1:
-            frames.append(env.render())
-        if terminated or truncated:
-            break
-    extra = {"planning_failure": expert.planning_failure}
-    episode = recorder.finish(extra)
+        result = env.step(action)
+        recorder.record(action, *result)
+        return result
+
+    run_episode(step, env.max_episode_steps, env.control_dt_s, after_step=_frame_grabber(env, frames) if video else None)
+    episode = recorder.finish({"planning_failure": expert.planning_failure})
     write_episode(episode_path(out, index), episode)
     if video:
         _write_video(out, index, frames)
-    return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+    return episode_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+
+
+def _frame_grabber(env, frames: list):
+    """An `after_step` that renders every second step into `frames` (videos at 10 fps)."""
+    return lambda index, _: frames.append(env.render()) if index % 2 == 1 else None
 
 
 def _write_video(out: str, index: int, frames: list) -> None:
@@ -128,7 +132,7 @@ def _session(task: str, render: bool, haptics: bool, parallel: str):
         sides = [robot.side for robot in env.robots]
         feedback = HapticFeedback(sides) if haptics else None
         idle = ReplayInput.from_keypoints(np.zeros((1, 21, 3)), wrist=Pose.identity())  # replaced per episode
-        session = TeleopSession(env, idle, session_config(_parallel_flag(parallel)), task=task,
+        session = TeleopSession(env, idle, session_config(_parallel_flag(parallel)),
                                 sinks=feedback.sinks() if feedback is not None else None)  # fmt: skip
         _worker_sessions[key] = (session, feedback)
     return _worker_sessions[key]
@@ -165,47 +169,34 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     session.recorder = hook
     frames = [env.render()] if video else []
     started = time.perf_counter()
-    ended_by = None
-    max_stacked = None
+
+    def operator_done() -> str | None:
+        return ("operator_gave_up" if operator.gave_up else "operator_finished") if operator.finished else None
+
     try:
-        for step in range(env.max_episode_steps):
-            _, _, terminated, truncated, info = session.step()
-            if "stacked" in info:
-                max_stacked = max(max_stacked or 0, int(info["stacked"]))
-            if video and step % 2 == 1:
-                frames.append(env.render())
-            if terminated or truncated:
-                break
-            if operator.finished:
-                ended_by = "operator_gave_up" if operator.gave_up else "operator_finished"
-                break
+        _, tracker = run_episode(session.step, env.max_episode_steps, env.control_dt_s,
+                                 after_step=_frame_grabber(env, frames) if video else None, stop=operator_done)  # fmt: skip
     finally:
         session.recorder = None
-    extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up}
-    if ended_by is not None:
-        extra["truncation_reason"] = ended_by
-    if max_stacked is not None:
-        extra["max_stacked"] = max_stacked
+    extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up, "truncation_reason": tracker.truncation_reason}
     episode = hook.finish(session.observation, extra)
     write_episode(Path(episode_file) if episode_file else episode_path(out, index), episode)
     if video:
         _write_video(out, index, frames)
-    row = _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
-    return row | ({"max_stacked": max_stacked} if max_stacked is not None else {})
+    return episode_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
 
 
-def _summary_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:
-    reason = None
+def episode_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:
+    """An episode's row of the collection summary (and a study trial's), from its metadata."""
+    failure = None
     if not meta["success"]:
-        reason = meta.get("failure") or ("planning" if meta.get("planning_failure") else None) or meta.get("truncation_reason") or "unknown"
-    return {
-        "index": index,
-        "seed": meta["seed"],
-        "success": bool(meta["success"]),
-        "failure": reason,
-        "n_steps": meta["n_steps"],
-        "completion_time_s": meta.get("completion_time_s"),
-    }
+        failure = failure_reason(failure=meta.get("failure"), truncation_reason=meta.get("truncation_reason"),
+                                 truncated=bool(meta.get("truncated")), planning_failure=meta.get("planning_failure"))  # fmt: skip
+    progress = meta.get("progress")
+    if progress is None and "max_stacked" in meta:  # CubeStack episodes recorded before `progress`
+        progress = {"stacked": float(meta["max_stacked"])}
+    return {"index": index, "seed": meta["seed"], "success": bool(meta["success"]), "failure": failure,
+            "n_steps": meta["n_steps"], "completion_time_s": meta.get("completion_time_s"), "progress": progress or {}}  # fmt: skip
 
 
 def _check_config(out: Path, config: dict[str, Any]) -> None:
@@ -260,19 +251,7 @@ def _existing(out: Path, index: int, config: dict[str, Any]) -> dict[str, Any] |
     if wrong:
         found = ", ".join(f"{k} {a!r} (this collection: {b!r})" for k, (a, b) in wrong.items())
         raise ConfigError(f"{path} is not an episode of this collection: {found}; use another --out")
-    return _summary_row(index, meta)
-
-
-def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    successes = [r for r in rows if r["success"]]
-    times = [r["completion_time_s"] for r in successes if r["completion_time_s"] is not None]
-    return {
-        "episodes": len(rows),
-        "successes": len(successes),
-        "success_rate": round(len(successes) / len(rows), 4) if rows else 0.0,
-        "mean_completion_time_s": round(float(np.mean(times)), 3) if times else None,
-        "failure_reasons": dict(Counter(r["failure"] for r in rows if not r["success"])),
-    }
+    return episode_row(index, meta)
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
@@ -323,7 +302,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     extra = (haptics, parallel) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     if workers == 1:
-        results = (run_episode(*a) for a in args)
+        results = (record_episode(*a) for a in args)
         for row in results:
             rows[row["index"]] = row
             bar.update()
@@ -331,7 +310,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
                                  initargs=(os.getpid(),)) as pool:  # fmt: skip
-            for future in as_completed([pool.submit(run_episode, *a) for a in args]):
+            for future in as_completed([pool.submit(record_episode, *a) for a in args]):
                 row = future.result()
                 rows[row["index"]] = row
                 bar.update()

@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, Episode, list_episodes, read_episode
-from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.errors import MissingExtraError, ViHaTeleopError
+from vihateleop_envs.extras import require
 from vihateleop_envs.files import UnsafeOutputError, check_output
 from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS
 
@@ -179,6 +180,7 @@ def convert(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Convert a folder of raw episodes into a LeRobot dataset at `out_dir`; returns a summary."""
+    require("dataset", "converting demonstrations to a LeRobot dataset")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
 
@@ -307,6 +309,7 @@ def local_file_problems(root: Path | str) -> list[str]:
 
 def check(root: Path | str) -> dict[str, Any]:
     """Validate an existing LeRobot dataset; returns {"ok": bool, "problems": [...], ...}."""
+    require("dataset", "checking a LeRobot dataset")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
@@ -372,6 +375,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at out_dir")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        require("dataset", "vihateleop-convert")
+    except MissingExtraError as err:
+        print(f"vihateleop-convert: {err}", file=sys.stderr)
+        return 2
     if args.check:
         report = check(args.check)
         print(json.dumps(report, indent=2))

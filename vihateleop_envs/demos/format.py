@@ -28,7 +28,8 @@ Arrays (float32 unless stated):
 `meta` (a 0-d unicode array) holds JSON: `format_version`, `task`, `env_id`, `env_kwargs`, `seed`,
 `source` ("expert", "operator" or "teleop"), `source_config`, `success`, `failure` (reason or
 null), `truncation_reason`, `n_steps`, `control_dt_s`, `completion_time_s` (time of success, or
-null), `created_utc`, `software_version`.
+null), `progress`, `peak_contact_force_n`, `peak_finger_force_n` (`vihateleop_envs.episode`;
+absent in episodes recorded before them), `created_utc`, `software_version`.
 
 Writes go to a hidden temporary file in the same folder and are renamed into place, so a crash
 never leaves a half episode under an episode name. `read_episode` validates everything it loads

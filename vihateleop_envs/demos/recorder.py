@@ -13,6 +13,7 @@ import numpy as np
 
 from vihateleop_envs import __version__
 from vihateleop_envs.demos.format import FORMAT_VERSION, Episode
+from vihateleop_envs.episode import OutcomeTracker
 
 
 class EpisodeRecorder:
@@ -41,8 +42,7 @@ class EpisodeRecorder:
         }
         self._frames: dict[str, list[np.ndarray]] = {}
         self._obs: Mapping[str, np.ndarray] | None = None
-        self._first_success_step: int | None = None
-        self._last_info: Mapping[str, Any] = {}
+        self.tracker = OutcomeTracker(control_dt_s)
         self._terminated = self._truncated = False
 
     @property
@@ -94,27 +94,27 @@ class EpisodeRecorder:
             self._append("operator.engaged", np.asarray(operator["engaged"], bool))
         if haptic_duty is not None:
             self._append("haptics.duty", np.asarray(haptic_duty, np.float32))
-        if info.get("is_success") and self._first_success_step is None:
-            self._first_success_step = self.n_steps
+        self.tracker.update(info, terminated, truncated)
         self._obs = next_observation
-        self._last_info = info
         self._terminated, self._truncated = bool(terminated), bool(truncated)
 
     def finish(self, extra_meta: Mapping[str, Any] | None = None) -> Episode:
-        """The episode so far, with its outcome taken from the last step's info."""
+        """The episode so far, with its outcome (`vihateleop_envs.episode`) in the metadata."""
         arrays = {}
         for key, values in self._frames.items():
             stacked = np.stack(values)
             arrays[key] = stacked.astype(np.float32) if stacked.dtype == np.float64 and key != "timestamp_s" else stacked
-        info = self._last_info
-        success = self._first_success_step is not None
+        outcome = self.tracker.outcome()
         meta = dict(self.meta_base)
         meta.update(
-            success=success,
-            failure=info.get("failure"),
-            truncation_reason=info.get("truncation_reason"),
+            success=outcome.success,
+            failure=self.tracker.task_failure,
+            truncation_reason=self.tracker.truncation_reason,
             n_steps=self.n_steps,
-            completion_time_s=self._first_success_step * meta["control_dt_s"] if success else None,
+            completion_time_s=outcome.completion_time_s,
+            progress=outcome.progress,
+            peak_contact_force_n=outcome.peak_contact_force_n,
+            peak_finger_force_n=outcome.peak_finger_force_n,
             terminated=self._terminated,
             truncated=self._truncated,
             created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

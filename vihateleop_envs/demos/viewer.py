@@ -24,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vihateleop_envs.errors import MissingExtraError
+from vihateleop_envs.extras import require
+
 PAD_NAMES = ("thumb", "index", "middle")
 FINGERS = ("thumb", "index", "middle")
 
@@ -103,9 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full-scale-mm", type=float, default=2.5, help="deformation at the top of the colour map")
     args = parser.parse_args(argv)
     try:
-        import rerun  # noqa: F401
-    except ImportError:
-        print('vihateleop-view: needs rerun-sdk: pip install "vihateleop-sim[viewer]"', file=sys.stderr)
+        require("viewer", "vihateleop-view")
+    except MissingExtraError as err:
+        print(f"vihateleop-view: {err}", file=sys.stderr)
         return 2
     try:
         frames = view(args.dataset, args.episode, args.save, args.full_scale_mm)

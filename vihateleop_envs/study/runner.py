@@ -81,8 +81,14 @@ def run_synthetic_trial(protocol: dict[str, Any], participant: dict[str, Any], t
     config = operator_config(Participant(**participant))
     row = run_operator_episode(trial["task"], trial["order"], trial["seed"], str(Path(demo).parent), False, haptics,
                                parallel, config=config, episode_file=demo)  # fmt: skip
+    return _trial_row(row)
+
+
+def _trial_row(row: dict[str, Any]) -> dict[str, Any]:
+    """A trial's result from its episode's summary row (`demos.collect.episode_row`)."""
+    stacked = row["progress"].get("stacked")
     return {"success": row["success"], "completion_time_s": row["completion_time_s"], "failure": row["failure"],
-            "n_steps": row["n_steps"], "stacked": row.get("max_stacked"), "wall_s": row["wall_s"]}  # fmt: skip
+            "n_steps": row["n_steps"], "stacked": None if stacked is None else int(stacked), "wall_s": row["wall_s"]}  # fmt: skip
 
 
 def run_human_trial(protocol: StudyProtocol, trial: Trial, demo: Path, station: HumanStation) -> dict[str, Any]:
@@ -92,10 +98,12 @@ def run_human_trial(protocol: StudyProtocol, trial: Trial, demo: Path, station: 
     import gymnasium as gym
 
     import vihateleop_envs
+    from vihateleop_envs.demos.collect import episode_row
     from vihateleop_envs.demos.format import write_episode
     from vihateleop_envs.demos.operators import OPERATOR_SESSION
     from vihateleop_envs.demos.recorder import EpisodeRecorder
     from vihateleop_envs.demos.teleop_recording import TeleopRecorder
+    from vihateleop_envs.episode import run_episode
     from vihateleop_envs.teleop.serial_link import make_sink
     from vihateleop_envs.teleop.session import SessionConfig, TeleopSession
 
@@ -106,7 +114,7 @@ def run_human_trial(protocol: StudyProtocol, trial: Trial, demo: Path, station: 
     specs = station.haptics or {}
     sinks = {side: make_sink(specs.get(side, "null") if haptics else "null", side) for side in sides}
     config = SessionConfig(arm=OPERATOR_SESSION.arm, parallel=parallel == "on", realtime=station.realtime)
-    session = TeleopSession(env, source, config, task=trial.task, sinks=sinks)
+    session = TeleopSession(env, source, config, sinks=sinks)
     try:
         recorder = EpisodeRecorder(task=trial.task, env_id=vihateleop_envs.env_id(trial.task), seed=trial.seed, source="teleop",
                                    control_dt_s=env.control_dt_s,
@@ -116,23 +124,14 @@ def run_human_trial(protocol: StudyProtocol, trial: Trial, demo: Path, station: 
         session.reset(seed=trial.seed)
         session.recorder = hook
         started = time.perf_counter()
-        stacked = None
-        for _ in range(env.max_episode_steps):
-            _, _, terminated, truncated, info = session.step()
-            if "stacked" in info:
-                stacked = max(stacked or 0, int(info["stacked"]))
-            if terminated or truncated:
-                break
+        run_episode(session.step, env.max_episode_steps, env.control_dt_s)
         episode = hook.finish(session.observation)
         write_episode(demo, episode)
     finally:
         session.close()
         source.close()
         env.close()
-    meta = episode.meta
-    failure = None if meta["success"] else meta.get("failure") or meta.get("truncation_reason") or "unknown"
-    return {"success": bool(meta["success"]), "completion_time_s": meta.get("completion_time_s"), "failure": failure,
-            "n_steps": meta["n_steps"], "stacked": stacked, "wall_s": round(time.perf_counter() - started, 2)}  # fmt: skip
+    return _trial_row(episode_row(trial.order, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)})
 
 
 def _append_line(path: Path, row: dict[str, Any]) -> None:

@@ -56,6 +56,8 @@ class BimanualHandoverEnv(ViHaTeleopEnv):
     v0: first version.
     """
 
+    task_name = "BimanualHandover"
+    retarget_parallelism = False  # a power grasp
     bimanual = True
     episode_s = 40.0
     privileged_bodies = ("container",)

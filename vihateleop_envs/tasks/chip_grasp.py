@@ -59,6 +59,7 @@ class ChipGraspEnv(FragileObjectEnv):
     v0: first version.
     """
 
+    task_name = "ChipGrasp"
     episode_s = 30.0
     privileged_bodies = ("chip",)
     privileged_target_dim = 2

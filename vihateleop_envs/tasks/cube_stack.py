@@ -59,6 +59,7 @@ class CubeStackEnv(ViHaTeleopEnv):
     v0: first version.
     """
 
+    task_name = "CubeStack"
     episode_s = 60.0
     privileged_bodies = tuple(f"{name}_cube" for name in CUBES)
     task_description = "Stack the blue cube on the red cube, then the yellow cube on the blue cube."

@@ -58,6 +58,7 @@ class EggTransferEnv(FragileObjectEnv):
     v0: first version.
     """
 
+    task_name = "EggTransfer"
     episode_s = 30.0
     privileged_bodies = ("egg",)
     privileged_target_dim = 2

@@ -58,6 +58,8 @@ class FruitPlaceEnv(ViHaTeleopEnv):
     v0: first version.
     """
 
+    task_name = "FruitPlace"
+    retarget_parallelism = False  # a power grasp
     episode_s = 45.0
     privileged_bodies = tuple(FRUITS)
     privileged_target_dim = 2

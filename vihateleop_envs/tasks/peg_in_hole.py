@@ -60,6 +60,7 @@ class PegInHoleEnv(ViHaTeleopEnv):
     v0: first version.
     """
 
+    task_name = "PegInHole"
     episode_s = 40.0
     privileged_bodies = ("tube",)
     privileged_target_dim = 3

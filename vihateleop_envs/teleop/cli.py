@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         sides = [robot.side for robot in env.unwrapped.robots]
         source = _source(args, bimanual=len(sides) == 2)
         session = TeleopSession(
-            env, source, SessionConfig(parallel=parallel, realtime=args.realtime), task=args.task,
+            env, source, SessionConfig(parallel=parallel, realtime=args.realtime),
             sinks=_sinks(args.haptics, sides), viewer=args.viewer,
         )  # fmt: skip
         summary = session.run(args.steps, seed=args.seed)

@@ -35,6 +35,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from vihateleop_envs.episode import OutcomeTracker
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.scene import PAD_FINGERS
 from vihateleop_envs.teleop.arm import ArmMappingConfig, ArmTeleop
@@ -47,18 +48,6 @@ from vihateleop_envs.teleop.retargeting import RetargetingConfig, Retargeter
 from vihateleop_envs.teleop.serial_link import HapticSink, NullSink
 
 logger = logging.getLogger(__name__)
-
-PARALLELISM_BY_TASK: dict[str, bool] = {
-    "PegInHole": True,
-    "CubeStack": True,
-    "FruitPlace": False,
-    "BimanualHandover": False,
-    "EggTransfer": True,
-    "ChipGrasp": True,
-}
-"""The paper's rule: the parallelism term on for pinching tasks (tube, cubes, egg, chip), off
-for power grasps (fruit in the palm, the 6 cm container)."""
-
 
 class RecorderHook(Protocol):
     """Called once per control step by `TeleopSession`; the demo recorder implements it.
@@ -90,7 +79,7 @@ class SessionConfig:
         arm: arm mapping (one config for both arms; per-side boxes via `arm_by_side`).
         arm_by_side: optional per-side overrides of `arm` (e.g. two workspace boxes).
         retargeting: hand retargeting constants.
-        parallel: the parallelism term on/off; None uses `PARALLELISM_BY_TASK` (on if unknown).
+        parallel: the parallelism term on/off; None uses the task's `retarget_parallelism`.
         haptics: PWM mapping and filter (its `dt_s` is replaced by the env's control period).
         realtime: sleep to hold the control period (live operation); False runs flat out.
         wrist_offset_m: the LEAP `wrist` site offset (`hand_model.py`).
@@ -172,7 +161,6 @@ class TeleopSession:
         env: a ViHaTeleop env (wrappers allowed; the loop uses `env.unwrapped.robots`).
         source: the operator input.
         config: session settings.
-        task: task name, for the parallelism default (`PARALLELISM_BY_TASK`).
         sinks: per side, where the duties go (default: `NullSink`).
         recorder: called every step (`RecorderHook`), or None.
         viewer: open MuJoCo's passive viewer (only where a display exists).
@@ -184,7 +172,6 @@ class TeleopSession:
         env: gym.Env,
         source: OperatorInput,
         config: SessionConfig | None = None,
-        task: str | None = None,
         sinks: dict[str, HapticSink] | None = None,
         recorder: RecorderHook | None = None,
         viewer: bool = False,
@@ -198,7 +185,7 @@ class TeleopSession:
         self.sides = [robot.side for robot in base.robots]
         self._n_joints = [robot.n_joints for robot in base.robots]
         self.control_dt_s = float(base.control_dt_s)
-        parallel = self.config.parallel if self.config.parallel is not None else PARALLELISM_BY_TASK.get(task or "", True)
+        parallel = self.config.parallel if self.config.parallel is not None else bool(base.retarget_parallelism)
         self.parallel = parallel
         bimanual = len(self.sides) == 2
         self.teleop = {s: SideTeleop(s, bimanual, self.config, parallel, self.control_dt_s, menagerie_root) for s in self.sides}
@@ -291,6 +278,7 @@ class TeleopSession:
         if n_steps < 1:
             raise ConfigError(f"n_steps must be >= 1, got {n_steps}")
         self.reset(seed=seed)
+        episode = OutcomeTracker(self.control_dt_s)
         successes = 0
         success_steps = 0
         ik_failures = 0
@@ -299,8 +287,9 @@ class TeleopSession:
         steps = 0
         for steps in range(1, n_steps + 1):
             _, _, terminated, truncated, info = self.step()
+            if episode.update(info, terminated, truncated):
+                successes += int(episode.success)
             success_steps += int(bool(info.get("is_success")))
-            successes += int(bool(terminated and info.get("is_success")))
             for side in self.sides:
                 ik_failures += int(info["teleop"][side]["arm"]["ik_failed"])
                 hand = info["teleop"][side]["hand"]
@@ -308,7 +297,8 @@ class TeleopSession:
                     retarget_times.append(hand["solve_time_s"])
             if self.source.finished:
                 break
-            if terminated or truncated:
+            if episode.ended:
+                episode = OutcomeTracker(self.control_dt_s)
                 self.reset(seed=None if seed is None else seed + self.episode_index + 1)
         elapsed = time.perf_counter() - start
         return {

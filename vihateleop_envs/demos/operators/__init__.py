@@ -23,7 +23,7 @@ Collection: `vihateleop-collect --task EggTransfer --episodes 50 --source operat
     env = gym.make(vihateleop_envs.env_id("EggTransfer"))
     feedback = HapticFeedback(("right",))               # haptics on; None and no sinks for off
     operator = make_operator("EggTransfer", env, seed=0, feedback=feedback)
-    session = TeleopSession(env, operator, OPERATOR_SESSION, task="EggTransfer", sinks=feedback.sinks())
+    session = TeleopSession(env, operator, OPERATOR_SESSION, sinks=feedback.sinks())
     session.reset(seed=0)                               # env first, then the operator looks at it
     while not operator.finished:
         observation, reward, terminated, truncated, info = session.step()
@@ -51,7 +51,7 @@ to 0.12 m. The experts' table-level pinches (cubes, fruit, egg, chip) put the fl
 OPERATOR_SESSION = SessionConfig(arm=ArmMappingConfig(workspace=OPERATOR_WORKSPACE), parallel=True)
 """The teleoperation settings of operator collection: defaults except `OPERATOR_WORKSPACE` and the
 parallelism term on for every task. The paper switches it off for power grasps (fruit in the
-palm, the 6 cm container; `PARALLELISM_BY_TASK`), but these operators pinch the fruit and the
+palm, the 6 cm container: the tasks' `retarget_parallelism`), but these operators pinch the fruit and the
 container with the fingertips, as the experts do, and a fingertip pinch needs it: without it the
 retargeter matches the fingertip positions but leaves the thumb pad rolled 25-35 degrees from
 opposition (thumb pad normal . finger pad normal about -0.8 instead of -1 for the lime, orange
@@ -59,7 +59,7 @@ and container pinches), so only thumb and index touch and the object is pushed o
 
 
 def session_config(parallel: bool | None = True) -> SessionConfig:
-    """`OPERATOR_SESSION` with another parallelism setting (None: `PARALLELISM_BY_TASK`)."""
+    """`OPERATOR_SESSION` with another parallelism setting (None: the task's `retarget_parallelism`)."""
     return SessionConfig(arm=OPERATOR_SESSION.arm, parallel=parallel)
 
 

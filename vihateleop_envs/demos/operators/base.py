@@ -46,7 +46,7 @@ import numpy as np
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.teleop.frames import Pose, rotation_angle_rad
 from vihateleop_envs.teleop.inputs import HandInput, OperatorFrame, OperatorInput
-from vihateleop_envs.teleop.session import PARALLELISM_BY_TASK, SessionConfig
+from vihateleop_envs.teleop.session import SessionConfig
 from vihateleop_envs.demos.operators.config import OperatorConfig
 from vihateleop_envs.demos.operators.feedback import HapticFeedback
 from vihateleop_envs.demos.operators.grasps import GraspShape, GraspSpec
@@ -106,7 +106,7 @@ class SyntheticOperator(OperatorInput):
         env: the ViHaTeleop env the session drives (wrappers allowed).
         seed: the episode seed (every random draw of the operator comes from it).
         session_config: the session's settings, the operator's knowledge of the stack (its
-            `parallel`, None meaning `PARALLELISM_BY_TASK`, is the one the session runs).
+            `parallel`, None meaning the task's `retarget_parallelism`, is the one the session runs).
         config: timing, noise and perception parameters.
         feedback: the haptic channel (haptics on), or None (haptics off).
     """
@@ -122,7 +122,7 @@ class SyntheticOperator(OperatorInput):
         self.seed = int(seed)
         self.session_config = session_config or SessionConfig()
         parallel = self.session_config.parallel
-        self.parallel = PARALLELISM_BY_TASK.get(self.task, True) if parallel is None else bool(parallel)
+        self.parallel = bool(self.env.retarget_parallelism) if parallel is None else bool(parallel)
         self.config = config or OperatorConfig()
         self.feedback = feedback
         self.sides = [robot.side for robot in self.env.robots]
