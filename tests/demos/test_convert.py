@@ -254,3 +254,20 @@ def test_damaged_or_missing_dataset_files_are_named_and_the_hub_is_never_asked(d
     assert any("holds no parquet files" in p or "a data file is missing" in p for p in check(damaged)["problems"])
     (damaged / "meta" / "info.json").unlink()
     assert "info.json is missing" in check(damaged)["problems"][0]
+
+
+def test_the_dataset_records_the_control_period_and_crop_box_and_refuses_mixed_rates(raw, dataset, tmp_path):
+    from vihateleop_envs.demos.convert import dataset_provenance
+    from vihateleop_envs.tasks.chip_grasp import ChipGraspEnv
+
+    record = dataset_provenance(dataset)
+    assert record["control_dt_s"] == 0.05 and _lerobot(dataset).meta.fps == 20
+    assert (tuple(record["crop_min_m"]), tuple(record["crop_max_m"])) == (ChipGraspEnv.crop_min_m, ChipGraspEnv.crop_max_m)
+    mixed = tmp_path / "mixed"
+    shutil.copytree(raw, mixed)
+    slow = read_episode(episode_path(mixed, 1))
+    slow.meta["control_dt_s"] = 0.1
+    write_episode(episode_path(mixed, 1), slow)
+    with pytest.raises(ConversionError, match=r"episode_000001.npz runs at control_dt_s 0.1"):
+        convert(mixed, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()

@@ -216,7 +216,7 @@ def test_a_privileged_policy_reads_the_ground_truth_in_training_and_rollout(runs
     trainer.run(progress=False)
     assert trainer.ema.model.state_encoder.mlp[0].in_features == 23 + 12
     results = run_episodes(run / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=5)
-    assert len(results) == 1 and results[0].length == 5
+    assert len(results) == 1 and results[0].n_steps == 5
 
 
 def test_learning_curve_evaluates_each_checkpoint_once(runs, tmp_path, monkeypatch):

@@ -5,9 +5,9 @@
     vihateleop-convert --check datasets/lerobot/peg_in_hole
 
 The dataset is written with LeRobot's own `LeRobotDataset.create` / `add_frame` / `save_episode`
-/ `finalize` (fps 20, images stored as images, no videos), into a hidden folder beside the
-destination that is renamed into place only when everything is written: an interrupted run
-leaves no dataset that looks complete, and running again starts clean.
+/ `finalize` (fps from the episodes' control period, 20 Hz; images stored as images, no videos),
+into a hidden folder beside the destination that is renamed into place only when everything is
+written: an interrupted run leaves no dataset that looks complete, and running again starts clean.
 
 Features (shapes fixed per dataset, from the first episode):
 
@@ -46,11 +46,11 @@ from vihateleop_envs.demos.format import CorruptEpisodeError, Episode, list_epis
 from vihateleop_envs.errors import MissingExtraError, ViHaTeleopError
 from vihateleop_envs.extras import require
 from vihateleop_envs.files import UnsafeOutputError, check_output
-from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS
+from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS, SceneConfig
+from vihateleop_envs.tasks import task_class
 
 logger = logging.getLogger("vihateleop.convert")
 
-FPS = 20
 RAW_TO_FEATURE = {
     "observation.agent_pos": "observation.state",
     "observation.point_cloud": "observation.point_cloud",
@@ -209,13 +209,17 @@ def convert(
     import datasets as hf_datasets
 
     hf_datasets.disable_progress_bars()
+    control_dt_s = float(first.meta["control_dt_s"])
     dataset = LeRobotDataset.create(
-        repo_id, fps=FPS, features=features, root=staging, robot_type=robot_type, use_videos=False, video_backend="pyav"
+        repo_id, fps=round(1.0 / control_dt_s), features=features, root=staging, robot_type=robot_type, use_videos=False, video_backend="pyav"
     )
     frames, seeds, sources = 0, [], []
     try:
         for path in tqdm(kept, desc=f"converting {raw_dir.name}", unit="ep", disable=not progress):
             episode = read_episode(path)
+            if episode.meta["control_dt_s"] != control_dt_s:
+                raise ConversionError(f"{path} runs at control_dt_s {episode.meta['control_dt_s']}, {kept[0].name} at {control_dt_s}: "
+                                      "one dataset has one frame rate")  # fmt: skip
             for frame in _frames(episode, features, description):
                 dataset.add_frame(frame)
             dataset.save_episode()
@@ -227,7 +231,7 @@ def convert(
         dataset.finalize()
         shutil.rmtree(staging, ignore_errors=True)
         raise
-    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources)
+    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources, control_dt_s)
     if out_dir.exists():
         old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
         os.replace(out_dir, old)
@@ -238,10 +242,14 @@ def convert(
     return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
 
 
-def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int], task: str, seeds: list[int], sources: list[str]) -> None:
-    """meta/vihateleop_source.json: which raw episodes made the dataset (relative names only)."""
+def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int], task: str, seeds: list[int], sources: list[str],
+                      control_dt_s: float) -> None:  # fmt: skip
+    """meta/vihateleop_source.json: which raw episodes made the dataset (relative names only), the
+    control period, and the task's point-cloud crop box (what the policy's clouds span)."""
+    env = task_class(task)
     record = {"task": task, "raw_folder": raw_dir.name, "episodes": [p.name for p in kept], "seeds": seeds,
-              "sources": sorted(set(sources)), "skipped": counts}  # fmt: skip
+              "sources": sorted(set(sources)), "skipped": counts, "control_dt_s": control_dt_s,
+              "crop_min_m": list(env.crop_min_m), "crop_max_m": list(env.crop_max_m)}  # fmt: skip
     (root / "meta" / "vihateleop_source.json").write_text(json.dumps(record, indent=2))
 
 
@@ -318,8 +326,9 @@ def check(root: Path | str) -> dict[str, Any]:
         return {"ok": False, "problems": problems}
     dataset = LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
     meta = dataset.meta
-    if meta.fps != FPS:
-        problems.append(f"fps is {meta.fps}, expected {FPS}")
+    control_dt_s = dataset_provenance(root).get("control_dt_s", SceneConfig.control_dt_s)
+    if meta.fps != round(1.0 / control_dt_s):
+        problems.append(f"fps is {meta.fps}, the episodes' control period {control_dt_s} s means {round(1.0 / control_dt_s)}")
     numeric = [k for k, f in meta.features.items() if f["dtype"] not in ("image", "video", "string")]
     data = dataset.hf_dataset.with_format("numpy", columns=numeric)[:]
     if len(data["index"]) != meta.total_frames:
