@@ -53,15 +53,16 @@ def check_output(out: Path | str, inputs: Iterable[Path | str], *, replace: bool
             raise UnsafeOutputError(f"{out} exists but is not a {what} written by this tool; refusing to delete it")
 
 
-def write_text_atomic(path: Path | str, text: str) -> Path:
-    """Write `text` to a hidden temporary file beside `path`, fsync it, rename it into place."""
+def write_bytes_atomic(path: Path | str, data: bytes) -> Path:
+    """Write `data` to a hidden temporary file beside `path`, fsync it, rename it into place: a
+    crash leaves the old file or the new one, never half of one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.chmod(tmp, 0o644)  # mkstemp creates 0600; these are ordinary data files
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -69,3 +70,29 @@ def write_text_atomic(path: Path | str, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_text_atomic(path: Path | str, text: str) -> Path:
+    """`write_bytes_atomic` of UTF-8 text."""
+    return write_bytes_atomic(path, text.encode())
+
+
+def write_csv_atomic(path: Path | str, rows: list[dict]) -> Path:
+    """Rows (dicts with the same keys) as a CSV file with a header, atomically."""
+    import csv
+    import io
+
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_text_atomic(path, buffer.getvalue())
+
+
+def save_figure_atomic(fig, path: Path | str, dpi: int = 110) -> Path:
+    """A Matplotlib figure saved atomically, in the format its suffix names (.png, .pdf, ...)."""
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    return write_bytes_atomic(path, buffer.getvalue())

@@ -25,7 +25,7 @@ position servos keep the Menagerie gains (kp 3, kv 0.01) with their torque cappe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from vihateleop_envs import scene as scene_lib
+from vihateleop_envs.files import save_figure_atomic
 from vihateleop_envs.grasping import plan_pinch_grasp, run_joint_trajectory
 from vihateleop_envs.rendering import RenderConfig, SceneRenderer
 from vihateleop_envs.robot import ArmHand
@@ -57,7 +58,7 @@ def _plot_cloud(path: Path, cloud: np.ndarray, taxels: np.ndarray) -> None:
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title="Observation clouds (robot base frame)")
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure_atomic(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -75,7 +76,7 @@ def _plot_tactile(path: Path, deformation_mm: np.ndarray, force_n: np.ndarray) -
         ax.set_xticks([])
         ax.set_yticks([])
     fig.colorbar(im, ax=axes, label="deformation [mm]")
-    fig.savefig(path, dpi=120)
+    save_figure_atomic(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -142,6 +142,8 @@ def plot(curves: list[dict[str, Any]], path: str | Path) -> None:
     """Success rate (with 95% Wilson intervals) against passes, one line per run."""
     import matplotlib
 
+    from vihateleop_envs.files import save_figure_atomic
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -159,10 +161,8 @@ def plot(curves: list[dict[str, Any]], path: str | Path) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    save_figure_atomic(fig, path)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:

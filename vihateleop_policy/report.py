@@ -8,7 +8,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from vihateleop_envs.files import write_text_atomic
+from vihateleop_envs.files import save_figure_atomic, write_text_atomic
 from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilson_interval
 
 MODALITY_LABEL = {"vision": "Vision", "visual_tactile": "Visual-Tactile"}
@@ -153,8 +153,7 @@ def bar_chart(path: Path, rows: list[dict[str, Any]]) -> Path:
     ax.set_ylim(0, 100)
     ax.legend(frameon=False)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure_atomic(fig, path, dpi=130)
     plt.close(fig)
     return path
 
@@ -176,7 +175,6 @@ def seed_bar_chart(path: Path, task: str, labels: list[str], result: dict[str, A
     ax.set_ylim(0, 100)
     ax.set_title(f"{task}: p = {result['permutation_p']:.2g} (runs permuted)", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure_atomic(fig, path, dpi=130)
     plt.close(fig)
     return path

@@ -28,7 +28,6 @@ DistributedDataParallel, and rank 0 writes checkpoints (with every rank's noise-
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import logging
 import math
@@ -43,8 +42,8 @@ import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
+from vihateleop_envs.files import save_figure_atomic, write_csv_atomic, write_text_atomic
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
-from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -391,18 +390,8 @@ class Trainer:
         if not self.history:
             return
         if self.validation:
-            tmp = self.out / ".validation.csv.tmp"
-            with open(tmp, "w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=list(self.validation[0]))
-                writer.writeheader()
-                writer.writerows(self.validation)
-            os.replace(tmp, self.out / "validation.csv")
-        tmp = self.out / ".loss.csv.tmp"
-        with open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(self.history[0]))
-            writer.writeheader()
-            writer.writerows(self.history)
-        os.replace(tmp, self.out / "loss.csv")
+            write_csv_atomic(self.out / "validation.csv", self.validation)
+        write_csv_atomic(self.out / "loss.csv", self.history)
         import matplotlib
 
         matplotlib.use("Agg")
@@ -422,6 +411,5 @@ class Trainer:
             right.set(xlabel="step", ylabel="held-out open-loop error (mrad)", title="dotted: holding still")
             right.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(self.out / ".loss.png.tmp.png", dpi=110)
+        save_figure_atomic(fig, self.out / "loss.png")
         plt.close(fig)
-        os.replace(self.out / ".loss.png.tmp.png", self.out / "loss.png")

@@ -11,7 +11,7 @@ from scene_helpers import drive, env_pinch_grasp
 
 import vihateleop_envs
 from vihateleop_envs.errors import InvalidActionError
-from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
+from vihateleop_envs.tasks import bimanual_handover, cube_stack, egg_transfer, fruit_place, peg_in_hole
 
 TASKS = sorted(vihateleop_envs.TASKS)
 

@@ -38,10 +38,9 @@ and raises `CorruptEpisodeError` naming the file and the problem.
 
 from __future__ import annotations
 
+import io
 import json
-import os
 import re
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.files import write_bytes_atomic
 
 FORMAT_VERSION = 1
 EPISODE_PATTERN = re.compile(r"^episode_(\d{6})\.npz$")
@@ -156,19 +156,9 @@ def write_episode(path: Path | str, episode: Episode) -> Path:
     problem = validate(episode.arrays, episode.meta)
     if problem:
         raise CorruptEpisodeError(path, f"refusing to write an inconsistent episode: {problem}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; episodes are ordinary data files
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, meta=np.array(json.dumps(episode.meta)), **episode.arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(json.dumps(episode.meta)), **episode.arrays)
+    return write_bytes_atomic(path, buffer.getvalue())
 
 
 def read_meta(path: Path | str) -> dict[str, Any]:

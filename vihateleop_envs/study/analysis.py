@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.files import save_figure_atomic
 from vihateleop_envs.stats import wilcoxon_signed_rank
 from vihateleop_envs.study.protocol import LIKERT_ITEMS, StudyProtocol
 
@@ -72,7 +73,6 @@ def analyse(folder: str | Path, zero_method: str = "wilcox") -> dict[str, Any]:
     tasks: dict[str, Any] = {}
     for task in protocol.tasks:
         rates = {c: [] for c in (off, on)}
-        times_pp = {c: [] for c in (off, on)}
         pooled_times = {c: [] for c in (off, on)}
         blue = {c: [] for c in (off, on)}
         paired_times: list[tuple[float, float]] = []
@@ -183,6 +183,6 @@ def plot(result: dict[str, Any], path: Path) -> Path:
     ax.set_ylim(0, 105)
     ax.legend(frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    save_figure_atomic(fig, path, dpi=130)
     plt.close(fig)
     return path

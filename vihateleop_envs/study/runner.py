@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.files import write_text_atomic
 from vihateleop_envs.study.protocol import LIKERT_ITEMS, Participant, StudyProtocol, operator_config
 from vihateleop_envs.study.schedule import Trial, make_schedule
 from vihateleop_envs.teleop.inputs import OperatorInput
@@ -156,9 +157,7 @@ def _read_rows(path: Path) -> list[dict[str, Any]]:
         except json.JSONDecodeError as exc:
             if number == len(lines) and not text.endswith("\n"):
                 logger.warning("%s: dropping the last line, torn by an interrupted write; its trial runs again", path)
-                tmp = path.with_name(f".{path.name}.tmp")
-                tmp.write_text("\n".join(lines[:-1]) + ("\n" if len(lines) > 1 else ""))
-                os.replace(tmp, path)
+                write_text_atomic(path, "\n".join(lines[:-1]) + ("\n" if len(lines) > 1 else ""))
                 break
             raise ConfigError(f"{path}:{number}: not valid JSON ({exc.msg})") from exc
     return rows
@@ -200,14 +199,10 @@ class StudyRunner:
             if existing.to_dict() != self.protocol.to_dict():
                 raise ConfigError(f"{self.folder} holds another protocol ({existing.name!r}); use another folder")
         else:
-            tmp = path.with_name(f".{path.name}.tmp")
-            tmp.write_text(yaml.safe_dump(self.protocol.to_dict(), sort_keys=False))
-            os.replace(tmp, path)
+            write_text_atomic(path, yaml.safe_dump(self.protocol.to_dict(), sort_keys=False))
         schedule = self.folder / SCHEDULE_FILE
         if not schedule.is_file():
-            tmp = schedule.with_name(f".{schedule.name}.tmp")
-            tmp.write_text(json.dumps([t.to_dict() for t in self.schedule], indent=1))
-            os.replace(tmp, schedule)
+            write_text_atomic(schedule, json.dumps([t.to_dict() for t in self.schedule], indent=1))
 
     def finished(self) -> dict[int, dict[str, Any]]:
         """The finished trials by schedule order, checked against the schedule."""
