@@ -8,7 +8,7 @@
 2. Retargeting the recorded human frames (shared/data/human_hand/human_joint_right_mano.npy, 30
    fps) with warm start: median and p95 time per frame for the LM solver (default) and L-BFGS-B,
    parallelism on and off; ratio against dex-retargeting's DexPilot on this machine (5.6-8 ms
-   median, DESIGN.md; its lower end is used).
+   median when we ran it on these frames; its lower end is used).
 3. The 20 Hz session loop (replay input -> arm IK + retargeting -> env.step -> haptics) run flat
    out on one task, against bare env.step with the same actions: loop rate and teleop overhead.
 Prints one JSON object per measurement.
@@ -28,7 +28,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 HUMAN = REPO.parent / "shared" / "data" / "human_hand" / "human_joint_right_mano.npy"
 DEX_RETARGETING_MEDIAN_MS = 5.6
-"""dex-retargeting DexPilot on LEAP, median per frame measured on this machine (DESIGN.md)."""
+"""dex-retargeting DexPilot on LEAP, median per frame on these frames on this machine (we measured 5.6-8 ms)."""
 
 
 def _timeit(fn, n: int) -> np.ndarray:

@@ -183,9 +183,10 @@ class ViHaTeleopEnv(gym.Env):
         """Success, failure and reward terms of the current state (called after each control step)."""
         raise NotImplementedError
 
-    def status(self) -> TaskStatus:
-        """The task's verdict on the current state. `step` calls it once per control step; tasks
-        with memory (hold timers, placing order) advance it on every call."""
+    def update_status(self) -> TaskStatus:
+        """Advance the task's memory (hold timers, placing order) by one control step and return
+        its verdict on the current state; `step` calls it once per step, so call it yourself only
+        where you drive the physics without `step`."""
         return self._evaluate()
 
     def _privileged_targets(self) -> np.ndarray:
@@ -279,7 +280,7 @@ class ViHaTeleopEnv(gym.Env):
         self._after_reset()
         obs = self._observe()
         self._last_obs = obs
-        status = self.status()
+        status = self.update_status()
         return obs, self._info(status)
 
     def step(self, action):
@@ -304,7 +305,7 @@ class ViHaTeleopEnv(gym.Env):
             return self._last_obs, 0.0, False, True, info
         obs = self._observe()
         self._last_obs = obs
-        status = self.status()
+        status = self.update_status()
         reward = float(status.success) if self.reward_type == "sparse" else float(sum(status.reward_terms.values()))
         terminated = status.success or status.failure is not None
         truncated = not terminated and self._step_count >= self.max_episode_steps

@@ -1,6 +1,6 @@
 """Scripted pinch grasps: joint-space waypoints for grasping an object with privileged state.
 
-The grasp is the one the grasp probe found reliable (`shared/DESIGN.md`): palm down, the thumb pad
+The grasp is the one that held objects reliably when we probed pinch grasps in MuJoCo: palm down, the thumb pad
 pinching against the index and middle pads, the pinch axis horizontal; the hand closes to
 `squeeze_m` narrower than the object so that the capped servo torque sets the grip force.
 """
@@ -38,7 +38,7 @@ def plan_pinch_grasp(
     centre_m: np.ndarray,
     width_m: float,
     *,
-    axis_world: np.ndarray = np.array([0.0, 1.0, 0.0]),
+    axis_world: np.ndarray | tuple[float, float, float] = (0.0, 1.0, 0.0),
     squeeze_m: float = 0.02,
     open_margin_m: float = 0.03,
     approach_height_m: float = 0.10,
@@ -56,7 +56,7 @@ def plan_pinch_grasp(
         GraspPlanningError: when an IK solve does not converge.
     """
     centre = np.asarray(centre_m, dtype=float)
-    axis = np.asarray(axis_world, dtype=float)
+    axis = np.array(axis_world, dtype=float)  # a copy: the caller's array stays as it was
     axis /= np.linalg.norm(axis)
     scratch = mujoco.MjData(model)
     open_pose = pinch_posture(model, robot, width_m + open_margin_m, scratch=scratch)

@@ -15,7 +15,7 @@ outer face, whose z axis is the pad's outward normal (see `PadSpec`).
 
 Physics
 -------
-Contact settings are those that held grasped objects in the grasp probe (`shared/DESIGN.md`):
+Contact settings are those that held grasped objects when we probed pinch grasps in MuJoCo:
 elliptic cones, impratio 100, Newton solver, dt 2 ms; hand contacts condim 4, friction 1.0, solref
 (0.02, 1) and solimp (0.9, 0.95, 0.001, 0.5, 2) instead of the Menagerie's 1e-4 s time constant,
 which MuJoCo silently clamps at 2 dt. Arm and hand bodies are gravity-compensated; the hand's
@@ -195,7 +195,7 @@ class SceneConfig:
         return np.array([0.0, sign * self.bimanual_base_offset_m, 0.0])
 
 
-# Grasp-holding contact parameters (DESIGN.md, "Grasping in MuJoCo").
+# Grasp-holding contact parameters (module docstring, "Physics").
 HAND_SOLREF = (0.02, 1.0)
 HAND_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 HAND_CONDIM = 4
@@ -385,10 +385,3 @@ def build_scene_spec(config: SceneConfig | None = None) -> mujoco.MjSpec:
     for side in config.sides:
         _add_arm_hand(spec, side, config)
     return spec
-
-
-def compile_scene(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """Compile a scene spec, returning a model and fresh data at the robot's home posture."""
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    return model, data

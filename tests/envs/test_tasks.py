@@ -114,9 +114,9 @@ def test_peg_in_hole_success_and_five_millimetres_short():
     assert info["is_success"] and terminated
     short_bottom = env.rim_z_m - (peg_in_hole.SET_DEPTH_M - 0.005)
     env.set_object_pose("tube", [*env.target_hole_xy, short_bottom + peg_in_hole.TUBE_HALF_LENGTH_M])
-    assert not env.status().success
+    assert not env.update_status().success
     env.set_object_pose("tube", [*env.start_hole_xy, bottom_z + peg_in_hole.TUBE_HALF_LENGTH_M])
-    assert not env.status().success  # back in the start hole
+    assert not env.update_status().success  # back in the start hole
 
 
 def test_cube_stack_success_needs_a_held_tower_and_not_one_cube_off():

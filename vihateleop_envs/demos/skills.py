@@ -90,7 +90,7 @@ class ArmSkills:
         R = align_rotation([(opened.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), approach)], [1.0, 0.3])
         return Pinch(R_world_flange=R, open=opened, closed=closed, release=release)
 
-    def pinch_centre(self, q: np.ndarray, posture: PinchPosture, R: np.ndarray) -> np.ndarray:
+    def pinch_point(self, q: np.ndarray, posture: PinchPosture, R: np.ndarray) -> np.ndarray:
         """Where the pinch centre of `posture` lies for arm joints q[:7] (world frame)."""
         self._scratch.qpos[self.robot.qpos_adr] = q
         mujoco.mj_kinematics(self.env.model, self._scratch)
@@ -124,7 +124,7 @@ class ArmSkills:
         """Move the pinch centre along a straight line to `centre_m` (IK every 1 cm), hand moving to `hand_q`."""
         posture = pinch.reference
         q_start = self.command()
-        start = self.pinch_centre(q_start, posture, pinch.R_world_flange)
+        start = self.pinch_point(q_start, posture, pinch.R_world_flange)
         goal = np.asarray(centre_m, float)
         distance = float(np.linalg.norm(goal - start))
         duration_s = max(duration_s, distance / speed_limit_m_s)
@@ -170,7 +170,7 @@ class ArmSkills:
 
     def here(self, pinch: Pinch) -> np.ndarray:
         """The commanded pinch centre (of `pinch.reference`), world frame."""
-        return self.pinch_centre(self.command(), pinch.reference, pinch.R_world_flange)
+        return self.pinch_point(self.command(), pinch.reference, pinch.R_world_flange)
 
     def place(
         self,

@@ -10,7 +10,7 @@ later wrist pose T_w maps to the target
 
     p_target = clamp_box(p_ee0 + s (p_w - p_w0)),      R_target = (R_w R_w0^T) R_ee0,
 
-s the translation scale. This is DESIGN.md's T_target = T_ee0 (T_w0^-1 T_w) with the wrist frame
+s the translation scale. This is the relative mapping T_target = T_ee0 (T_w0^-1 T_w) with the wrist frame
 re-anchored at engagement so that its axes coincide with the end effector's
 (T_w := T_base_wrist R_align, R_align = R_w0^T R_ee0 fixed at engagement): the relative
 transform then multiplies T_ee0 on the right, yet the operator's motion is reproduced along

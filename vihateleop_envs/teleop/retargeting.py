@@ -22,7 +22,7 @@ where, with points (wrist, th, if, mf, rf) of `hand_model.py` in the palm frame 
   parallelism weight; l (`parallel_length_m`) converts the dimensionless alignment error into the
   objective's units (m^2): one l of fingertip error costs as much as perpendicular normals.
 
-Schedules (`schedule="smooth"`, paper section III, DESIGN.md), all distances human-side:
+Schedules (`schedule="smooth"`, the paper's section III made continuous), all distances human-side:
 
     eta(d)   = clip(eta_min + (d - d0) / (d_max - d0) (eta_max - eta_min), eta_min, eta_max)
     w(d)     = clip(w_min + (d_max - d) / (d_max - d_min) (w_max - w_min), w_min, w_max)

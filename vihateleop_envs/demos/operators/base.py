@@ -388,7 +388,7 @@ class SyntheticOperator(OperatorInput):
         for _ in range(c.max_corrections):
             yield from self.wait(c.visual_delay_s)
             yield from self.dwell()
-            error = hand.centre_m - self.view.pinch_centre(side, hand.shape.spec.fingers)
+            error = hand.centre_m - self.view.pinch_point(side, hand.shape.spec.fingers)
             if np.linalg.norm(error) < c.correction_tolerance_m:
                 return
             step = c.correction_gain * error

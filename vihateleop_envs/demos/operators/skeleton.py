@@ -3,8 +3,7 @@
 The retargeter (`teleop/retargeting.py`) reads five keypoints, the wrist (0) and the tips of the
 thumb, index, middle and ring (4, 8, 12, 16), and rebuilds the hand frame H from the wrist and
 the index and middle MCPs (0, 5, 9). For a wanted robot posture with palm-frame points P (wrist
-site, th, if, mf, rf; `LeapHandModel.kinematics`) the operator places (DESIGN.md, synthetic
-operators):
+site, th, if, mf, rf; `LeapHandModel.kinematics`) the operator places:
 
 1. each human tip at its robot wrist-to-tip vector divided by the scale s, rotated from the
    palm frame into H (`R_PALM_HAND`): t_f = R^T (P_f - P_wrist) / s;

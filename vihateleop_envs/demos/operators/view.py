@@ -112,7 +112,7 @@ class OperatorView:
         pads = self._delayed()[f"pads:{side}"]
         return pads + self.config.look_noise_m * self.rng.standard_normal(pads.shape)
 
-    def pinch_centre(self, side: str, fingers: tuple[str, ...]) -> np.ndarray:
+    def pinch_point(self, side: str, fingers: tuple[str, ...]) -> np.ndarray:
         """Seen midpoint between the robot's thumb pad and its pinching finger pads."""
         pads = self.pads(side)
         used = [1 + ("if", "mf").index(f) for f in fingers]
