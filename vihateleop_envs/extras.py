@@ -2,8 +2,9 @@
 
 The plain install (`pip install vihateleop-sim`) is the simulation and teleoperation stack: the
 environments, sensors, teleop, demonstration recording and the study runner. Converting demos to
-LeRobot datasets, training and evaluating policies, and the dataset viewer are extras, so that
-`gym.make("ViHaTeleop/PegInHole-v0")` does not pull torch, LeRobot and diffusers (several GB).
+LeRobot datasets, training and evaluating policies, the dataset viewer and the Ray backend are
+extras, so that `gym.make("ViHaTeleop/PegInHole-v0")` does not pull torch, LeRobot and diffusers
+(several GB).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "dataset": ("lerobot",),
     "training": ("torch", "lerobot", "diffusers"),
     "viewer": ("rerun", "lerobot"),
+    "ray": ("ray",),
 }
 """Extra -> the modules it provides (what `require` looks for)."""
 

@@ -15,6 +15,10 @@ the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<ru
 that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
 its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
 
+`--backend ray [--address auto|HOST:PORT]` runs the episodes as Ray tasks across a cluster (or a
+private local instance with `--workers` CPUs), one episode per task with a batch of one: the
+outcomes equal the local backend's with `--workers 1` (`vihateleop_envs.distributed`).
+
 Either side of `--compare` may be a comma-separated list of runs: the same recipe trained with
 several seeds. Then the comparison treats training runs as the units (`vihateleop_envs.stats`:
 an exact permutation test over the runs' labels and Welch's t-test on their rates), reports each
@@ -31,6 +35,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vihateleop_envs.distributed import check_backend
+from vihateleop_envs.errors import MissingExtraError
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
@@ -53,10 +59,15 @@ def checkpoint_sha1(checkpoint: Path) -> str:
     return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
 
 
+def batch_size(workers: int, backend: str) -> int:
+    """Envs per policy batch: `workers` locally, one per Ray task (it sets the float rounding)."""
+    return 1 if backend == "ray" else workers
+
+
 def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int,
-                    inference_steps: int | None = None, action_steps: int | None = None) -> dict[str, Any] | None:  # fmt: skip
-    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with as
-    many workers (the batch size changes float rounding, `rollout.py`) and DDIM steps, else None."""
+                    inference_steps: int | None = None, action_steps: int | None = None, backend: str = "local") -> dict[str, Any] | None:  # fmt: skip
+    """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with the
+    same policy batch size (it changes float rounding, `rollout.py`) and DDIM steps, else None."""
     if not path.is_file():
         return None
     try:
@@ -66,7 +77,8 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     checkpoint, config = resolve(run)
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
             and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
-            and report.get("workers") == workers and report.get("inference_steps") == inference_steps
+            and report.get("batch_size", report.get("workers")) == batch_size(workers, backend)
+            and report.get("inference_steps") == inference_steps
             and report.get("action_steps") == action_steps)  # fmt: skip
     return report if same else None
 
@@ -104,12 +116,13 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
 
 
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
-             inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> dict[str, Any]:  # fmt: skip
+             inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu", backend: str = "local",
+             address: str | None = None) -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
     task = check_request(run, task, episodes, seed, workers, videos, unknown_demo_seeds=True)  # main() decided about unknown seeds
     started = time.perf_counter()
     results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
-                           action_steps=action_steps, device=device)  # fmt: skip
+                           action_steps=action_steps, device=device, backend=backend, address=address)  # fmt: skip
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
@@ -122,6 +135,8 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
         "wall_time_s": round(time.perf_counter() - started, 1),
         "episodes_per_minute": round(60 * episodes / (time.perf_counter() - started), 2),
         "workers": workers,
+        "backend": backend,
+        "batch_size": batch_size(workers, backend),
         "inference_steps": inference_steps,
         "action_steps": action_steps,
         "device": resolve_device(device),
@@ -143,12 +158,12 @@ def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
     previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps,
-                               args.action_steps)  # fmt: skip
+                               args.action_steps, args.backend)  # fmt: skip
     if previous is not None:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
     report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
-                      args.inference_steps, args.action_steps, args.device)  # fmt: skip
+                      args.inference_steps, args.action_steps, args.device, args.backend, args.address)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -188,7 +203,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", help="task name (default: the run's)")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i")
-    parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes")
+    parser.add_argument("--workers", type=int, default=2, help="envs in parallel processes (--backend ray without --address: its CPUs)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="local: vector envs in this process tree; ray: one Ray task per episode, on this machine or a cluster")
+    parser.add_argument("--address", help="--backend ray: a running Ray cluster (auto, or HOST:PORT of its head); default a private local one")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
@@ -198,6 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:
+        check_backend(args.backend, args.address)
+        if args.backend == "ray" and args.videos:
+            raise ValueError("--videos renders on the local backend only; evaluate the video episodes with --backend local")
         if args.policy:
             out = Path(args.out)
             if out.suffix != ".json" or out.is_dir():
@@ -206,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             _writable(out.parent)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                               out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
-                              args.action_steps, args.device)  # fmt: skip
+                              args.action_steps, args.device, args.backend, args.address)  # fmt: skip
             write_json(out, report)
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0
@@ -232,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
                              "summary": summarise(stop.results) if stop.results else None, "command": " ".join(sys.argv)})  # fmt: skip
         print(f"evaluate.py: interrupted; the {len(stop.results)} finished episodes are in {partial} (a rerun starts afresh)", file=sys.stderr)
         return 130
-    except (FileNotFoundError, ValueError) as err:
+    except (FileNotFoundError, ValueError, MissingExtraError) as err:
         print(f"evaluate.py: {err}", file=sys.stderr)
         return 2
     except OSError as err:  # --out that cannot be created or written

@@ -1,7 +1,8 @@
 """Roll a trained policy out in the task envs: batched inference over Gymnasium vector envs.
 
-Episodes run in lock-step batches of `workers` envs (`AsyncVectorEnv` for workers > 1, one
-spawned process each, since a child forked after torch has run its thread pool can deadlock; autoreset off): every env of a batch is reset with its own seed, the policy acts
+Episodes run in lock-step batches of `workers` envs (`BatchEvaluator`; `AsyncVectorEnv` for
+workers > 1, one spawned process each, since a child forked after torch has run its thread pool
+can deadlock; autoreset off): every env of a batch is reset with its own seed, the policy acts
 for all of them at once (receding-horizon chunks through `select_action`), and an env that has
 finished keeps being stepped, its outcome already recorded, until the slowest one ends.
 Episode i uses seed `seed + i`, so two policies evaluated with the same seed see the same starts.
@@ -9,12 +10,17 @@ For a given number of workers the outcomes are exactly reproducible. Across work
 not bit-identical over long episodes: a batch of 2 rounds the network's float32 arithmetic
 differently from a batch of 1 (about 3e-7 rad in the joint targets), and contact-rich episodes
 amplify that over hundreds of steps; compare policies with the same `workers`.
+
+On the Ray backend (`run_episodes(backend="ray")`) every episode is a task of its own with a
+batch of one (`evaluate_episode`), scheduled anywhere on the cluster; its outcomes are those of
+the local backend with `workers=1`, episode for episode.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -131,6 +137,99 @@ def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
     return out
 
 
+class BatchEvaluator:
+    """A policy and `workers` envs of one task, evaluating episodes in lock-step batches.
+
+    `inference_steps`, `action_steps`: `PolicyRunner`; `max_steps` shortens the task's time limit
+    (quick checks; reports use the task's own); `render`: keep envs that can render video frames.
+    """
+
+    def __init__(self, checkpoint: str | Path, task: str, workers: int = 1, render: bool = False, max_steps: int | None = None,
+                 inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu"):  # fmt: skip
+        import gymnasium as gym
+        from gymnasium.vector import AutoresetMode
+
+        import vihateleop_envs
+        from vihateleop_policy.device import resolve_device
+
+        torch.set_num_threads(1)
+        self.workers = workers
+        self.runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps,
+                                   action_steps=action_steps)  # fmt: skip
+        env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if render else {}
+        if max_steps is not None:
+            env_kwargs["max_episode_steps"] = max_steps
+        if self.runner.policy.config.privileged_state:
+            env_kwargs["include_privileged_state"] = True
+        self.envs = gym.make_vec(
+            vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
+            vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
+            **env_kwargs,
+        )  # fmt: skip
+        self.control_dt_s = float(self.envs.get_attr("control_dt_s")[0])
+        self.limit = int(self.envs.get_attr("max_episode_steps")[0]) if max_steps is None else int(max_steps)
+        self.finished: dict[int, EpisodeResult] = {}
+        """The current batch's episodes that have ended (by env slot), read after an interrupt."""
+
+    def run_batch(self, indices: list[int], seeds: list[int], video_slots: set[int] = frozenset(),
+                  on_steps: Callable[[int], None] | None = None) -> tuple[list[EpisodeResult], dict[int, list[np.ndarray]]]:  # fmt: skip
+        """Episodes `indices` with `seeds` (at most `workers`; a short batch is padded with copies of
+        its last seed, stepped and ignored). Returns their results and, for the env slots in
+        `video_slots`, every second frame. `on_steps(n)` counts the steps as they happen (an
+        episode that ends early adds its remaining steps at once, for a steps-based progress bar)."""
+        n = len(indices)
+        seeds = list(seeds) + [seeds[-1]] * (self.workers - n)
+        obs, _ = self.envs.reset(seed=seeds)
+        self.runner.reset(seeds)
+        done = np.zeros(self.workers, bool)
+        done[n:] = True
+        trackers = [OutcomeTracker(self.control_dt_s) for _ in range(self.workers)]
+        frames: dict[int, list[np.ndarray]] = {k: [] for k in video_slots if k < n}
+        self.finished = {}
+        count = on_steps or (lambda steps: None)
+        while not done.all():
+            action = self.runner.act(obs)
+            obs, _, terminated, truncated, info = self.envs.step(action)
+            if frames and max(t.n_steps for t in trackers) % 2 == 0:
+                rendered = self.envs.render()
+                for k in frames:
+                    if not done[k]:
+                        frames[k].append(rendered[k])
+            live = np.flatnonzero(~done)
+            count(int(sum(1 for k in live if k < n)))
+            for k in live:
+                if trackers[k].update(_env_info(info, k), terminated[k], truncated[k]):
+                    done[k] = True
+                    self.finished[k] = EpisodeResult.of(indices[k], seeds[k], trackers[k].outcome())
+                    if k < n:
+                        count(max(0, self.limit - trackers[k].n_steps))
+        return [self.finished[k] for k in range(n)], frames
+
+    def close(self, terminate: bool = False) -> None:
+        self.envs.close(terminate=terminate) if terminate else self.envs.close()
+
+
+_worker_evaluators: dict[tuple, BatchEvaluator] = {}
+
+
+def evaluate_episode(checkpoint: str, task: str, index: int, seed: int, max_steps: int | None = None,
+                     inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> EpisodeResult:  # fmt: skip
+    """One episode with a batch of one, the policy and env cached in this process: a Ray task's
+    job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s."""
+    key = (str(checkpoint), _sha1(checkpoint), task, max_steps, inference_steps, action_steps, device)
+    if key not in _worker_evaluators:
+        _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, inference_steps=inference_steps,
+                                                 action_steps=action_steps, device=device)  # fmt: skip
+    [result], _ = _worker_evaluators[key].run_batch([index], [seed])
+    return result
+
+
+def _sha1(checkpoint: str | Path) -> str:
+    import hashlib
+
+    return hashlib.sha1((Path(checkpoint) / "model.safetensors").read_bytes()).hexdigest()
+
+
 def run_episodes(
     checkpoint: str | Path,
     task: str,
@@ -144,68 +243,38 @@ def run_episodes(
     inference_steps: int | None = None,
     action_steps: int | None = None,
     device: str = "cpu",
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[EpisodeResult]:
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
     `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
     `inference_steps` and `action_steps` override the checkpoint's DDIM steps and executed
     actions per chunk (`PolicyRunner`); `device` is where the policy runs ("auto": a GPU if any).
+    `backend="ray"` runs each episode as a Ray task (`vihateleop_envs.distributed`; `address`
+    picks the cluster, `workers` the CPUs of a private local instance) with a batch of one, so
+    its outcomes equal the local backend's with `workers=1`; it renders no videos.
     """
-    import gymnasium as gym
-    from gymnasium.vector import AutoresetMode
     from tqdm import tqdm
 
-    import vihateleop_envs
+    from vihateleop_envs.distributed import check_backend
 
-    torch.set_num_threads(1)
-    from vihateleop_policy.device import resolve_device
-
-    runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps, action_steps=action_steps)
-    env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
-    if max_steps is not None:
-        env_kwargs["max_episode_steps"] = max_steps
-    if runner.policy.config.privileged_state:
-        env_kwargs["include_privileged_state"] = True
-    envs = gym.make_vec(
-        vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
-        vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
-        **env_kwargs,
-    )  # fmt: skip
-    dt = float(envs.get_attr("control_dt_s")[0])
+    check_backend(backend, address)
+    if backend == "ray":
+        if videos:
+            raise ValueError("--videos renders on the local backend only; evaluate the video episodes with --backend local")
+        return _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address)
+    evaluator = BatchEvaluator(checkpoint, task, workers, render=bool(videos), max_steps=max_steps, inference_steps=inference_steps,
+                               action_steps=action_steps, device=device)  # fmt: skip
     results: list[EpisodeResult] = []
-    outcome: dict[int, EpisodeResult] = {}
-    limit = int(envs.get_attr("max_episode_steps")[0]) if max_steps is None else int(max_steps)
-    # Steps, not episodes: a failing episode runs for minutes. An episode that ends early adds its
-    # remaining steps at once, so the total (episodes x time limit) stays an upper bound.
-    bar = tqdm(total=episodes * limit, desc=f"eval {task} ({runner.modality})", unit="step", disable=not progress)
+    # Steps, not episodes: a failing episode runs for minutes.
+    bar = tqdm(total=episodes * evaluator.limit, desc=f"eval {task} ({evaluator.runner.modality})", unit="step", disable=not progress)
     try:
         for start in range(0, episodes, workers):
             indices = list(range(start, min(start + workers, episodes)))
-            seeds = [seed + i for i in indices] + [seed + indices[-1]] * (workers - len(indices))
-            obs, _ = envs.reset(seed=seeds)
-            runner.reset(seeds)
-            done = np.zeros(workers, bool)
-            done[len(indices) :] = True  # padding envs of a short last batch
-            trackers = [OutcomeTracker(dt) for _ in range(workers)]
-            frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
-            while not done.all():
-                action = runner.act(obs)
-                obs, _, terminated, truncated, info = envs.step(action)
-                if frames and max(t.n_steps for t in trackers) % 2 == 0:
-                    rendered = envs.render()
-                    for k in frames:
-                        if not done[k]:
-                            frames[k].append(rendered[k])
-                live = np.flatnonzero(~done)
-                bar.update(int(sum(1 for k in live if k < len(indices))))
-                for k in live:
-                    if trackers[k].update(_env_info(info, k), terminated[k], truncated[k]):
-                        done[k] = True
-                        outcome[k] = EpisodeResult.of(indices[k], seeds[k], trackers[k].outcome())
-                        if k < len(indices):
-                            bar.update(max(0, limit - trackers[k].n_steps))
-            results.extend(outcome[k] for k in range(len(indices)))
-            outcome = {}
+            slots = {k for k, i in enumerate(indices) if i < videos}
+            batch, frames = evaluator.run_batch(indices, [seed + i for i in indices], slots, bar.update)
+            results.extend(batch)
             bar.set_postfix(episodes=f"{len(results)}/{episodes}", success=f"{sum(r.success for r in results)}/{len(results)}")
             if video_dir is not None and frames:
                 import imageio.v2 as imageio
@@ -213,18 +282,39 @@ def run_episodes(
                 Path(video_dir).mkdir(parents=True, exist_ok=True)
                 for k, clip in frames.items():
                     if clip:
-                        imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seeds[k]}.mp4", clip, fps=10, macro_block_size=8)
+                        imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seed + indices[k]}.mp4", clip, fps=10,
+                                         macro_block_size=8)  # fmt: skip
     except KeyboardInterrupt as interrupt:
         bar.close()
-        envs.close(terminate=True)
-        raise EvaluationInterrupted(results + [outcome[k] for k in sorted(outcome)]) from interrupt
+        evaluator.close(terminate=True)
+        raise EvaluationInterrupted(results + [evaluator.finished[k] for k in sorted(evaluator.finished)]) from interrupt
     except BaseException:
         bar.close()
-        envs.close(terminate=True)
+        evaluator.close(terminate=True)
         raise
     bar.close()
-    envs.close()
+    evaluator.close()
     return results
+
+
+def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address):
+    from tqdm import tqdm
+
+    from vihateleop_envs.distributed import run_tasks
+
+    jobs = [(str(checkpoint), task, i, seed + i, max_steps, inference_steps, action_steps, device) for i in range(episodes)]
+    results: dict[int, EpisodeResult] = {}
+    bar = tqdm(total=episodes, desc=f"eval {task} on Ray", unit="ep", disable=not progress)
+    try:
+        for index, result in run_tasks(evaluate_episode, jobs, address=address, num_cpus=workers):
+            results[index] = result
+            bar.update()
+            bar.set_postfix(success=f"{sum(r.success for r in results.values())}/{len(results)}")
+    except KeyboardInterrupt as interrupt:
+        raise EvaluationInterrupted([results[i] for i in sorted(results)]) from interrupt
+    finally:
+        bar.close()
+    return [results[i] for i in range(episodes)]
 
 
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:

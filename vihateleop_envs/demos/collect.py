@@ -1,7 +1,8 @@
 """`vihateleop-collect`: record demonstrations of a task into the raw demo format.
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
-        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2]
+        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2] \\
+        [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources: `expert`, the scripted joint-space experts (`demos/experts.py`); `operator`, the
 synthetic operators (`demos/operators/`) driving the real teleoperation stack
@@ -18,11 +19,16 @@ metadata. At the end `<out>/summary.json` holds the success rate, the mean compl
 successes and the failure reasons; `--videos K` renders the first K episodes to `<out>/videos/`.
 An operator episode also ends when its operator has finished its script (a few seconds after
 its last movement) or given up, with `truncation_reason` "operator_finished" / "operator_gave_up".
+
+`--backend ray` records every episode as a Ray task, on this machine or across a cluster
+(`vihateleop_envs.distributed`); the episode comes back to this process, which writes it, so the
+folder, the resume and the episodes themselves are those of the local backend.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -37,8 +43,8 @@ import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode, write_episode
 from vihateleop_envs.episode import failure_reason, run_episode, summarise
-from vihateleop_envs.errors import ConfigError
-from vihateleop_envs.files import write_text_atomic
+from vihateleop_envs.errors import ConfigError, MissingExtraError
+from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 
 if TYPE_CHECKING:
     from vihateleop_envs.demos.operators import OperatorConfig
@@ -254,11 +260,39 @@ def _existing(out: Path, index: int, config: dict[str, Any]) -> dict[str, Any] |
     return episode_row(index, meta)
 
 
+def record_episode_remote(*args) -> tuple[dict[str, Any], bytes]:
+    """`record_episode` on a Ray worker: recorded into a private temporary folder there, returned
+    to the driver as (summary row, the episode file's bytes), which the driver writes."""
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="vihateleop-episode-")
+    try:
+        task, source, index, seed, _out, _video, *operator_settings = args
+        row = record_episode(task, source, index, seed, folder, False, *operator_settings)
+        return row, episode_path(folder, index).read_bytes()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | None):
+    """Yield the summary rows of `record_episode` jobs run as Ray tasks, writing each episode here."""
+    from vihateleop_envs.distributed import run_tasks
+
+    for _, (row, data) in run_tasks(record_episode_remote, args, address=address, num_cpus=workers):
+        write_bytes_atomic(episode_path(out, row["index"]), data)
+        yield row
+
+
 def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
-            progress: bool = True, haptics: bool | None = None, parallel: str | None = None) -> dict[str, Any]:  # fmt: skip
+            progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
+            address: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
-    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings."""
+    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings.
+    `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
+    picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     import vihateleop_envs
+    from vihateleop_envs.distributed import check_backend
 
     if task not in vihateleop_envs.TASKS:
         raise ConfigError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
@@ -266,6 +300,9 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         raise ConfigError(f"unknown source {source!r}; available: {list(SOURCES)}")
     if episodes < 1 or workers < 1 or videos < 0:
         raise ConfigError("--episodes and --workers must be >= 1 and --videos >= 0")
+    check_backend(backend, address)
+    if backend == "ray" and videos:
+        raise ConfigError("--videos renders on the local backend only; record the video episodes with --backend local")
     config = {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"}
     if source == "operator":
         haptics = True if haptics is None else bool(haptics)
@@ -301,25 +338,25 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     extra = (haptics, parallel) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
-    if workers == 1:
-        results = (record_episode(*a) for a in args)
-        for row in results:
+    with contextlib.ExitStack() as stack:
+        if backend == "ray":
+            finished = _record_on_ray(args, out, workers, address)
+        elif workers == 1:
+            finished = (record_episode(*a) for a in args)
+        else:
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                                           initializer=_exit_with_parent, initargs=(os.getpid(),)))  # fmt: skip
+            finished = (future.result() for future in as_completed([pool.submit(record_episode, *a) for a in args]))
+        for row in finished:
             rows[row["index"]] = row
             bar.update()
             bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
-                                 initargs=(os.getpid(),)) as pool:  # fmt: skip
-            for future in as_completed([pool.submit(record_episode, *a) for a in args]):
-                row = future.result()
-                rows[row["index"]] = row
-                bar.update()
-                bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
     summary = {"task": task, "source": source, "seed": seed, **{k: v for k, v in config.items() if k in ("haptics", "parallel")},
                **summarise(ordered),
-               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "episodes_detail": ordered}  # fmt: skip
+               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
+               "episodes_detail": ordered}  # fmt: skip
     _write_json(out / "summary.json", summary)
     return summary
 
@@ -339,13 +376,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator source: the retargeter's parallelism term (default on; task = the paper's per-task rule)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="local: worker processes on this machine; ray: one Ray task per episode, on this machine or a cluster")
+    parser.add_argument("--address", help="--backend ray: a running Ray cluster (auto, or HOST:PORT of its head); default a private local one")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
         haptics = None if args.haptics is None else args.haptics == "on"
         summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
-                          haptics=haptics, parallel=args.parallel)  # fmt: skip
-    except (ConfigError, CorruptEpisodeError) as err:
+                          haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address)  # fmt: skip
+    except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2
     except OSError as err:  # an --out that cannot be created or written
