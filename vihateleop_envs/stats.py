@@ -15,6 +15,9 @@ Thin, named wrappers over SciPy so that reports state exactly which test they us
   every run evaluated on the same episodes: an exact permutation test of the difference in
   success rate with training runs as the exchangeable units (below), and Welch's t-test on the
   per-run rates as the parametric check.
+- `hierarchical_bootstrap_ci(first, second)`: a 95 % interval for that difference from both
+  sources of variance at once: each resample draws the runs of each condition with replacement,
+  then the episode seeds with replacement (the same seeds for every run, keeping the pairing).
 
 Why runs are the units: two trainings of one recipe on the same data differ by more than the
 binomial noise of 100 episodes (training-seed variance), so tests that treat episodes as the
@@ -101,6 +104,8 @@ class SeedLevelTest:
     (the swapped labelling is as extreme as the observed one), else 1 / permutations."""
     welch_p: float | None
     """Welch's t-test on the per-run rates (None when both groups have zero spread or one run)."""
+    bootstrap_95: tuple[float, float] = (float("nan"), float("nan"))
+    """`hierarchical_bootstrap_ci` of `delta`."""
 
 
 def seed_permutation_test(first: Sequence[Sequence[bool]], second: Sequence[Sequence[bool]]) -> SeedLevelTest:
@@ -129,4 +134,25 @@ def seed_permutation_test(first: Sequence[Sequence[bool]], second: Sequence[Sequ
         rates_first=tuple(float(r) for r in a.mean(1)), rates_second=tuple(float(r) for r in b.mean(1)),
         pooled_first=float(a.mean()), pooled_second=float(b.mean()), delta=float(b.mean() - a.mean()),
         permutation_p=count / n_perm, permutations=n_perm, min_attainable_p=min(1.0, extreme / n_perm), welch_p=welch,
+        bootstrap_95=hierarchical_bootstrap_ci(a, b),
     )  # fmt: skip
+
+
+def hierarchical_bootstrap_ci(first: Sequence[Sequence[bool]], second: Sequence[Sequence[bool]], resamples: int = 10_000,
+                              confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:  # fmt: skip
+    """Percentile interval of pooled_second - pooled_first over `resamples` two-level resamples
+    (runs, then shared episode seeds; module docstring). Deterministic for a given `seed`. With
+    few runs it is optimistic (three runs give only ten distinct multisets per condition); the
+    exact permutation test is the one to quote for significance."""
+    a, b = np.asarray(first, bool), np.asarray(second, bool)
+    rng = np.random.default_rng(seed)
+    n = a.shape[1]
+    runs_a = rng.integers(0, len(a), (resamples, len(a)))
+    runs_b = rng.integers(0, len(b), (resamples, len(b)))
+    episodes = rng.integers(0, n, (resamples, n))
+    deltas = np.empty(resamples)
+    for k in range(resamples):
+        deltas[k] = b[runs_b[k]][:, episodes[k]].mean() - a[runs_a[k]][:, episodes[k]].mean()
+    tail = 100 * (1 - confidence) / 2
+    low, high = np.percentile(deltas, [tail, 100 - tail])
+    return float(low), float(high)

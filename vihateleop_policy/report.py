@@ -67,7 +67,7 @@ def compare_seeds(first: list[dict[str, Any]], second: list[dict[str, Any]]) -> 
         "pooled": [pooled(first, test.pooled_first), pooled(second, test.pooled_second)],
         "delta_success_rate": test.delta,
         "permutation_p": test.permutation_p, "permutations": test.permutations, "min_attainable_p": test.min_attainable_p,
-        "welch_p": test.welch_p,
+        "welch_p": test.welch_p, "hierarchical_bootstrap_95": list(test.bootstrap_95),
         "seed_spread": spreads,
         "paired_single_runs": [compare(a, b) for a, b in zip(first, second)],
     }  # fmt: skip
@@ -81,11 +81,13 @@ def markdown_seed_table(task: str, labels: list[str], result: dict[str, Any]) ->
         return f"{100 * p['success_rate']:.1f}% ({p['successes']}/{p['episodes']}; runs {per_run})"
 
     welch = "n/a" if result["welch_p"] is None else f"{result['welch_p']:.3g}"
+    low, high = result.get("hierarchical_bootstrap_95", (float("nan"), float("nan")))
+    bootstrap = f"{100 * low:+.1f}, {100 * high:+.1f}"
     lines = [
-        f"| Task | {labels[0]} | {labels[1]} | Δ | permutation p (runs, exact) | Welch p (run rates) |",
+        f"| Task | {labels[0]} | {labels[1]} | Δ [hierarchical bootstrap 95%] | permutation p (runs, exact) | Welch p (run rates) |",
         "| --- | --- | --- | --- | --- | --- |",
         f"| {task} | {cell(result['pooled'][0], result['rates'][0])} | {cell(result['pooled'][1], result['rates'][1])} | "
-        f"{100 * result['delta_success_rate']:+.1f} pts | {result['permutation_p']:.3g} (min {result['min_attainable_p']:.3g}) | {welch} |",
+        f"{100 * result['delta_success_rate']:+.1f} pts [{bootstrap}] | {result['permutation_p']:.3g} (min {result['min_attainable_p']:.3g}) | {welch} |",
         "",
         f"Each condition: {len(result['rates'][0])} and {len(result['rates'][1])} training seeds, every run on the same "
         f"{result['pooled'][0]['episodes'] // len(result['rates'][0])} episode seeds. Pooled = successes over all episodes of all runs.",
@@ -93,7 +95,8 @@ def markdown_seed_table(task: str, labels: list[str], result: dict[str, Any]) ->
         f"against a difference of {100 * result['delta_success_rate']:+.1f} pts.",
         "The permutation test treats training runs as the units (labels permuted over all assignments; the shared episode",
         "seeds cancel episode difficulty); its smallest attainable p is given beside it. Welch's t-test on the per-run rates",
-        "is the parametric check. Per-seed pairs (McNemar, exact): "
+        "is the parametric check. The bootstrap interval resamples runs, then the shared episode seeds (both sources of",
+        "variance; optimistic with three runs). Per-seed pairs (McNemar, exact): "
         + ", ".join(f"{t['mcnemar_exact_p']:.3g}" for t in result["paired_single_runs"]) + ".",
     ]
     return "\n".join(lines) + "\n"

@@ -276,14 +276,8 @@ def run_episodes(
             batch, frames = evaluator.run_batch(indices, [seed + i for i in indices], slots, bar.update)
             results.extend(batch)
             bar.set_postfix(episodes=f"{len(results)}/{episodes}", success=f"{sum(r.success for r in results)}/{len(results)}")
-            if video_dir is not None and frames:
-                import imageio.v2 as imageio
-
-                Path(video_dir).mkdir(parents=True, exist_ok=True)
-                for k, clip in frames.items():
-                    if clip:
-                        imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seed + indices[k]}.mp4", clip, fps=10,
-                                         macro_block_size=8)  # fmt: skip
+            if video_dir is not None:
+                _write_clips(Path(video_dir), {indices[k]: clip for k, clip in frames.items() if clip}, seed)
     except KeyboardInterrupt as interrupt:
         bar.close()
         evaluator.close(terminate=True)
@@ -295,6 +289,15 @@ def run_episodes(
     bar.close()
     evaluator.close()
     return results
+
+
+def _write_clips(video_dir: Path, clips: dict[int, list[np.ndarray]], seed: int) -> None:
+    """Episode index -> frames (every second step), as 10 fps MP4 files."""
+    import imageio.v2 as imageio
+
+    for index, clip in clips.items():
+        video_dir.mkdir(parents=True, exist_ok=True)
+        imageio.mimwrite(video_dir / f"episode_{index:04d}_seed{seed + index}.mp4", clip, fps=10, macro_block_size=8)
 
 
 def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address):

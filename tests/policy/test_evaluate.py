@@ -336,3 +336,21 @@ def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path)
     partial = json.loads((tmp_path / "r.partial.json").read_text())
     assert len(partial["episodes_detail"]) >= 1 and partial["interrupted"] and not out.exists()
     assert "finished episodes are in" in "".join(seen)
+
+
+def test_the_hierarchical_bootstrap_reduces_to_scipys_paired_bootstrap_for_one_run_each():
+    from scipy import stats as scipy_stats
+
+    from vihateleop_envs.stats import hierarchical_bootstrap_ci
+
+    rng = np.random.default_rng(7)
+    first, second = rng.random((1, 100)) < 0.4, rng.random((1, 100)) < 0.55
+    low, high = hierarchical_bootstrap_ci(first, second, resamples=20_000)
+    reference = scipy_stats.bootstrap((second[0].astype(float), first[0].astype(float)), lambda x, y: np.mean(x - y), paired=True,
+                                      vectorized=False, n_resamples=20_000, method="percentile", random_state=1).confidence_interval  # fmt: skip
+    assert low == pytest.approx(reference.low, abs=0.015) and high == pytest.approx(reference.high, abs=0.015)
+    assert hierarchical_bootstrap_ci(np.zeros((3, 10), bool), np.ones((3, 10), bool)) == (1.0, 1.0)
+    spread = [rng.random((1, 100)) < p for p in (0.2, 0.5, 0.8)]  # runs of one recipe that disagree
+    wide = hierarchical_bootstrap_ci(np.concatenate(spread), np.concatenate(spread), resamples=4000)
+    narrow = hierarchical_bootstrap_ci(np.concatenate([spread[1]] * 3), np.concatenate([spread[1]] * 3), resamples=4000)
+    assert wide[0] < narrow[0] <= 0 <= narrow[1] < wide[1]  # training-seed spread widens the interval

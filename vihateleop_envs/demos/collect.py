@@ -284,13 +284,9 @@ def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | No
         yield row
 
 
-def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
-            progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
-            address: str | None = None) -> dict[str, Any]:  # fmt: skip
-    """Record `episodes` episodes (resuming), returning the summary that is also written to
-    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings.
-    `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
-    picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
+def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
+                       parallel: str | None, backend: str, address: str | None) -> dict[str, Any]:  # fmt: skip
+    """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
 
@@ -311,6 +307,18 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         config |= {"haptics": haptics, "parallel": parallel}
     elif haptics is not None or parallel is not None:
         raise ConfigError("haptics and parallel are settings of the operator source (--source operator)")
+    return config
+
+
+def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
+            progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
+            address: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Record `episodes` episodes (resuming), returning the summary that is also written to
+    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings.
+    `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
+    picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
+    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address)
+    haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
