@@ -86,6 +86,26 @@ def _atomic_dir_replace(tmp: Path, final: Path) -> None:
         os.replace(tmp, final)
 
 
+def dataset_settings(meta, provenance: dict[str, Any]) -> dict[str, Any]:
+    """Policy settings a dataset determines (a config may still override them): the taxel grid of
+    its tactile maps, and, for datasets that record their task's crop box (converted since the
+    box was written into `meta/vihateleop_source.json`), the point-normalisation box: the crop box
+    widened to every taxel position in the data, so that neither cloud nor taxels leave [-1, 1]
+    (the taxels of a hand at home lie above the crop box). Older datasets keep the config's box."""
+    settings: dict[str, Any] = {}
+    if "observation.tactile" in meta.features:
+        settings["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
+    if "crop_min_m" in provenance:
+        low, high = np.asarray(provenance["crop_min_m"], float), np.asarray(provenance["crop_max_m"], float)
+        taxels = meta.stats.get(TACTILE_POINTS)
+        if taxels is not None:
+            low = np.minimum(low, np.asarray(taxels["min"], float)[:3])
+            high = np.maximum(high, np.asarray(taxels["max"], float)[:3])
+        settings["workspace_min_m"] = tuple(round(float(v), 4) for v in low)
+        settings["workspace_max_m"] = tuple(round(float(v), 4) for v in high)
+    return settings
+
+
 class Trainer:
     """One training run; `run()` trains to `train.steps`, resuming when asked."""
 
@@ -132,13 +152,14 @@ class Trainer:
             meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
         except Exception as exc:
             raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
-        overrides = dict(policy_overrides or {})
+        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
+
+        provenance = dataset_provenance(dataset_root)
+        overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")))
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
-        if "observation.tactile" in meta.features and "tactile_grid" not in overrides:
-            overrides["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
         tc = self.train_cfg
         optimiser = {"optimizer_lr": tc.lr, "optimizer_betas": tuple(tc.betas), "optimizer_weight_decay": tc.weight_decay,
                      "optimizer_grad_clip_norm": tc.grad_clip_norm, "scheduler_warmup_steps": tc.warmup_steps}  # fmt: skip
@@ -187,9 +208,6 @@ class Trainer:
         self.step = 0
         self.history: list[dict[str, float]] = []
         self.validation: list[dict[str, float]] = []
-        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
-
-        provenance = dataset_provenance(dataset_root)
         self.run_config = {
             "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
             "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),

@@ -354,3 +354,15 @@ def test_the_hierarchical_bootstrap_reduces_to_scipys_paired_bootstrap_for_one_r
     wide = hierarchical_bootstrap_ci(np.concatenate(spread), np.concatenate(spread), resamples=4000)
     narrow = hierarchical_bootstrap_ci(np.concatenate([spread[1]] * 3), np.concatenate([spread[1]] * 3), resamples=4000)
     assert wide[0] < narrow[0] <= 0 <= narrow[1] < wide[1]  # training-seed spread widens the interval
+
+
+def test_the_point_box_comes_from_the_datasets_crop_box_and_taxels(runs):
+    from vihateleop_envs.tasks.chip_grasp import ChipGraspEnv
+
+    config = json.loads((runs["visual_tactile"] / "final" / "config.json").read_text())
+    stats = json.loads((runs["visual_tactile"].parent / "data" / "meta" / "stats.json").read_text())["observation.tactile_points"]
+    low = np.minimum(ChipGraspEnv.crop_min_m, stats["min"][:3])
+    high = np.maximum(ChipGraspEnv.crop_max_m, stats["max"][:3])
+    np.testing.assert_allclose(config["workspace_min_m"], low, atol=1e-4)
+    np.testing.assert_allclose(config["workspace_max_m"], high, atol=1e-4)
+    assert high[2] > ChipGraspEnv.crop_max_m[2]  # the taxels of the hand at home lie above the crop box
