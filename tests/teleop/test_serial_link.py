@@ -76,7 +76,9 @@ def test_parser_resynchronises_after_garbage_and_split_frames():
 
 def test_frames_round_trip_through_a_pseudo_terminal():
     device = FakeDevice()
-    sink = SerialSink(device.path)
+    # The framing is under test here, not the 2 ms write budget, which a loaded machine can miss
+    # by being descheduled mid-write (the unplug test below covers the budget).
+    sink = SerialSink(device.path, write_timeout_s=0.2)
     try:
         assert sink.connected
         sent = [np.array([k, 2 * k, 255 - k], float) for k in range(0, 120, 7)]
