@@ -23,6 +23,7 @@ def test_committed_policies_have_reports():
         assert json.loads(report.read_text())["checkpoint"].endswith(str(policy.relative_to(REPO))), report
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not POLICIES, reason="no policy committed under results/benchmark/*/policies/ yet")
 def test_the_first_committed_policy_replays_its_first_reported_episode():
     from vihateleop_policy.rollout import run_episodes

@@ -79,6 +79,7 @@ def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
         PolicyRunner(runs["vision"] / "final", 1, inference_steps=0)
 
 
+@pytest.mark.slow
 def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     import vihateleop_policy.rollout as rollout
 

@@ -145,6 +145,7 @@ def test_an_epoch_budget_derives_the_steps(tiny_dataset, tmp_path):
         dataclasses.replace(train, epochs=0)
 
 
+@pytest.mark.slow
 def test_held_out_episodes_are_never_trained_on_and_their_open_loop_error_is_logged(tiny_dataset, tmp_path):
     train = TrainConfig(steps=400, batch_size=16, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=200, log_every=50,
                         holdout_episodes=1)  # fmt: skip
