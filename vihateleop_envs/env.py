@@ -77,14 +77,24 @@ class ViHaTeleopEnv(gym.Env):
     """Base class; see the module docstring for spaces and episodes, each task for the rest."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    task_name: ClassVar[str] = ""
+    """The registered name ("PegInHole": Gymnasium id "ViHaTeleop/PegInHole-v0"); empty in base classes."""
     bimanual: ClassVar[bool] = False
     episode_s: ClassVar[float] = 30.0
+    retarget_parallelism: ClassVar[bool] = True
+    """The teleop retargeter's fingertip-parallelism term for this task (the paper's rule: on for
+    pinch grasps, off for power grasps)."""
     task_description: ClassVar[str] = ""
     crop_min_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_min_m
     crop_max_m: ClassVar[tuple[float, float, float]] = PointCloudConfig.crop_max_m
     settle_s: ClassVar[float] = 0.1
     privileged_bodies: ClassVar[tuple[str, ...]] = ()
     privileged_target_dim: ClassVar[int] = 0
+
+    @classmethod
+    def episode_steps(cls) -> int:
+        """Control steps in the time limit (`episode_s` at the 20 Hz control rate)."""
+        return round(cls.episode_s / SceneConfig.control_dt_s)
 
     def __init__(
         self,
@@ -115,7 +125,7 @@ class ViHaTeleopEnv(gym.Env):
         self.robots = [ArmHand.from_model(self.model, side) for side in self.scene_config.sides]
         self.n_substeps = self.scene_config.n_substeps
         self.control_dt_s = self.scene_config.control_dt_s
-        self.max_episode_steps = round(self.episode_s / self.control_dt_s)
+        self.max_episode_steps = round(self.episode_s / self.control_dt_s)  # episode_steps() at this scene's rate
 
         rows, cols = tactile_resolution
         self.tactile = TactileSensor(self.model, self.robots, TactileConfig(rows=rows, cols=cols))
@@ -173,9 +183,10 @@ class ViHaTeleopEnv(gym.Env):
         """Success, failure and reward terms of the current state (called after each control step)."""
         raise NotImplementedError
 
-    def status(self) -> TaskStatus:
-        """The task's verdict on the current state. `step` calls it once per control step; tasks
-        with memory (hold timers, placing order) advance it on every call."""
+    def update_status(self) -> TaskStatus:
+        """Advance the task's memory (hold timers, placing order) by one control step and return
+        its verdict on the current state; `step` calls it once per step, so call it yourself only
+        where you drive the physics without `step`."""
         return self._evaluate()
 
     def _privileged_targets(self) -> np.ndarray:
@@ -269,7 +280,7 @@ class ViHaTeleopEnv(gym.Env):
         self._after_reset()
         obs = self._observe()
         self._last_obs = obs
-        status = self.status()
+        status = self.update_status()
         return obs, self._info(status)
 
     def step(self, action):
@@ -294,7 +305,7 @@ class ViHaTeleopEnv(gym.Env):
             return self._last_obs, 0.0, False, True, info
         obs = self._observe()
         self._last_obs = obs
-        status = self.status()
+        status = self.update_status()
         reward = float(status.success) if self.reward_type == "sparse" else float(sum(status.reward_terms.values()))
         terminated = status.success or status.failure is not None
         truncated = not terminated and self._step_count >= self.max_episode_steps

@@ -1,7 +1,8 @@
 """Roll a trained policy out in the task envs: batched inference over Gymnasium vector envs.
 
-Episodes run in lock-step batches of `workers` envs (`AsyncVectorEnv` for workers > 1, one
-spawned process each, since a child forked after torch has run its thread pool can deadlock; autoreset off): every env of a batch is reset with its own seed, the policy acts
+Episodes run in lock-step batches of `workers` envs (`BatchEvaluator`; `AsyncVectorEnv` for
+workers > 1, one spawned process each, since a child forked after torch has run its thread pool
+can deadlock; autoreset off): every env of a batch is reset with its own seed, the policy acts
 for all of them at once (receding-horizon chunks through `select_action`), and an env that has
 finished keeps being stepped, its outcome already recorded, until the slowest one ends.
 Episode i uses seed `seed + i`, so two policies evaluated with the same seed see the same starts.
@@ -9,17 +10,25 @@ For a given number of workers the outcomes are exactly reproducible. Across work
 not bit-identical over long episodes: a batch of 2 rounds the network's float32 arithmetic
 differently from a batch of 1 (about 3e-7 rad in the joint targets), and contact-rich episodes
 amplify that over hundreds of steps; compare policies with the same `workers`.
+
+On the Ray backend (`run_episodes(backend="ray")`) every episode is a task of its own with a
+batch of one (`evaluate_episode`), scheduled anywhere on the cluster; its outcomes are those of
+the local backend with `workers=1`, episode for episode.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from vihateleop_envs.episode import EpisodeOutcome, OutcomeTracker
+from vihateleop_envs.episode import summarise as summarise_outcomes
 
 ENV_TO_POLICY = {
     "agent_pos": "observation.state",
@@ -37,25 +46,20 @@ class EvaluationInterrupted(KeyboardInterrupt):
         self.results = results
 
 
-@dataclass
-class EpisodeResult:
+@dataclass(kw_only=True)
+class EpisodeResult(EpisodeOutcome):
+    """An evaluated episode: its index in the evaluation, its seed, and its `EpisodeOutcome`."""
+
     index: int
     seed: int
-    success: bool
-    failure: str | None
-    length: int
-    completion_time_s: float | None
-    peak_contact_force_n: float
-    """Largest normal force on any pad face during the episode (N)."""
-    peak_finger_force_n: float | None
-    """Fragile tasks: the largest single-finger force on the object (N, checked at 500 Hz)."""
-    progress: dict[str, float] | None = None
-    """How far the episode got: the largest value of each dense reward term over the episode (the
-    task docstrings define them; e.g. PegInHole `lift` 1 once the tube cleared the rim, CubeStack
-    `stacked` cubes on the tower, FruitPlace `in_basket` fruits). Shows where failed episodes stop."""
+
+    @classmethod
+    def of(cls, index: int, seed: int, outcome: EpisodeOutcome) -> EpisodeResult:
+        return cls(index=index, seed=seed, **asdict(outcome))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        row = asdict(self)
+        return {"index": row.pop("index"), "seed": row.pop("seed")} | row
 
 
 class PolicyRunner:
@@ -119,27 +123,111 @@ class PolicyRunner:
         return action.cpu().numpy().astype(np.float32)
 
 
-def _scalar(info: dict[str, Any], key: str, i: int, default=None):
-    if key not in info:
-        return default
-    mask = info.get(f"_{key}")
-    if mask is not None and not mask[i]:
-        return default
-    value = info[key][i]
-    return value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
-
-
-NOT_PROGRESS = {"success", "gentle"}
-"""Reward terms left out of `EpisodeResult.progress`: success is recorded already, and the fragile
-tasks' `gentle` penalty is covered by `peak_finger_force_n` (its episode maximum says nothing)."""
-
-
-def _terms(info: dict[str, Any], i: int) -> dict[str, float]:
-    """Env i's dense reward terms of this step, less `NOT_PROGRESS`."""
+def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env i's entries of a vector env's batched info (the keys `OutcomeTracker` reads)."""
+    out: dict[str, Any] = {}
+    for key in ("is_success", "failure", "truncation_reason", "pad_force_n", "peak_finger_force_n"):
+        mask = info.get(f"_{key}")
+        if key in info and (mask is None or mask[i]):
+            value = info[key][i]
+            out[key] = value.item() if hasattr(value, "item") and np.ndim(value) == 0 else value
     terms = info.get("reward_terms")
-    if not terms or not info["_reward_terms"][i]:
-        return {}
-    return {key: float(value[i]) for key, value in terms.items() if not key.startswith("_") and key not in NOT_PROGRESS}
+    if terms and info["_reward_terms"][i]:
+        out["reward_terms"] = {key: float(value[i]) for key, value in terms.items() if not key.startswith("_")}
+    return out
+
+
+class BatchEvaluator:
+    """A policy and `workers` envs of one task, evaluating episodes in lock-step batches.
+
+    `inference_steps`, `action_steps`: `PolicyRunner`; `max_steps` shortens the task's time limit
+    (quick checks; reports use the task's own); `render`: keep envs that can render video frames.
+    """
+
+    def __init__(self, checkpoint: str | Path, task: str, workers: int = 1, render: bool = False, max_steps: int | None = None,
+                 inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu"):  # fmt: skip
+        import gymnasium as gym
+        from gymnasium.vector import AutoresetMode
+
+        import vihateleop_envs
+        from vihateleop_policy.device import resolve_device
+
+        torch.set_num_threads(1)
+        self.workers = workers
+        self.runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps,
+                                   action_steps=action_steps)  # fmt: skip
+        env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if render else {}
+        if max_steps is not None:
+            env_kwargs["max_episode_steps"] = max_steps
+        if self.runner.policy.config.privileged_state:
+            env_kwargs["include_privileged_state"] = True
+        self.envs = gym.make_vec(
+            vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
+            vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
+            **env_kwargs,
+        )  # fmt: skip
+        self.control_dt_s = float(self.envs.get_attr("control_dt_s")[0])
+        self.limit = int(self.envs.get_attr("max_episode_steps")[0]) if max_steps is None else int(max_steps)
+        self.finished: dict[int, EpisodeResult] = {}
+        """The current batch's episodes that have ended (by env slot), read after an interrupt."""
+
+    def run_batch(self, indices: list[int], seeds: list[int], video_slots: set[int] = frozenset(),
+                  on_steps: Callable[[int], None] | None = None) -> tuple[list[EpisodeResult], dict[int, list[np.ndarray]]]:  # fmt: skip
+        """Episodes `indices` with `seeds` (at most `workers`; a short batch is padded with copies of
+        its last seed, stepped and ignored). Returns their results and, for the env slots in
+        `video_slots`, every second frame. `on_steps(n)` counts the steps as they happen (an
+        episode that ends early adds its remaining steps at once, for a steps-based progress bar)."""
+        n = len(indices)
+        seeds = list(seeds) + [seeds[-1]] * (self.workers - n)
+        obs, _ = self.envs.reset(seed=seeds)
+        self.runner.reset(seeds)
+        done = np.zeros(self.workers, bool)
+        done[n:] = True
+        trackers = [OutcomeTracker(self.control_dt_s) for _ in range(self.workers)]
+        frames: dict[int, list[np.ndarray]] = {k: [] for k in video_slots if k < n}
+        self.finished = {}
+        count = on_steps or (lambda steps: None)
+        while not done.all():
+            action = self.runner.act(obs)
+            obs, _, terminated, truncated, info = self.envs.step(action)
+            if frames and max(t.n_steps for t in trackers) % 2 == 0:
+                rendered = self.envs.render()
+                for k in frames:
+                    if not done[k]:
+                        frames[k].append(rendered[k])
+            live = np.flatnonzero(~done)
+            count(int(sum(1 for k in live if k < n)))
+            for k in live:
+                if trackers[k].update(_env_info(info, k), terminated[k], truncated[k]):
+                    done[k] = True
+                    self.finished[k] = EpisodeResult.of(indices[k], seeds[k], trackers[k].outcome())
+                    if k < n:
+                        count(max(0, self.limit - trackers[k].n_steps))
+        return [self.finished[k] for k in range(n)], frames
+
+    def close(self, terminate: bool = False) -> None:
+        self.envs.close(terminate=terminate) if terminate else self.envs.close()
+
+
+_worker_evaluators: dict[tuple, BatchEvaluator] = {}
+
+
+def evaluate_episode(checkpoint: str, task: str, index: int, seed: int, max_steps: int | None = None,
+                     inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> EpisodeResult:  # fmt: skip
+    """One episode with a batch of one, the policy and env cached in this process: a Ray task's
+    job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s."""
+    key = (str(checkpoint), _sha1(checkpoint), task, max_steps, inference_steps, action_steps, device)
+    if key not in _worker_evaluators:
+        _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, inference_steps=inference_steps,
+                                                 action_steps=action_steps, device=device)  # fmt: skip
+    [result], _ = _worker_evaluators[key].run_batch([index], [seed])
+    return result
+
+
+def _sha1(checkpoint: str | Path) -> str:
+    import hashlib
+
+    return hashlib.sha1((Path(checkpoint) / "model.safetensors").read_bytes()).hexdigest()
 
 
 def run_episodes(
@@ -155,141 +243,86 @@ def run_episodes(
     inference_steps: int | None = None,
     action_steps: int | None = None,
     device: str = "cpu",
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[EpisodeResult]:
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
     `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
     `inference_steps` and `action_steps` override the checkpoint's DDIM steps and executed
     actions per chunk (`PolicyRunner`); `device` is where the policy runs ("auto": a GPU if any).
+    `backend="ray"` runs each episode as a Ray task (`vihateleop_envs.distributed`; `address`
+    picks the cluster, `workers` the CPUs of a private local instance) with a batch of one, so
+    its outcomes equal the local backend's with `workers=1`; it renders no videos.
     """
-    import gymnasium as gym
-    from gymnasium.vector import AutoresetMode
     from tqdm import tqdm
 
-    import vihateleop_envs
+    from vihateleop_envs.distributed import check_backend
 
-    torch.set_num_threads(1)
-    from vihateleop_policy.device import resolve_device
-
-    runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps, action_steps=action_steps)
-    env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if videos else {}
-    if max_steps is not None:
-        env_kwargs["max_episode_steps"] = max_steps
-    if runner.policy.config.privileged_state:
-        env_kwargs["include_privileged_state"] = True
-    envs = gym.make_vec(
-        vihateleop_envs.env_id(task), num_envs=workers, vectorization_mode="async" if workers > 1 else "sync",
-        vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED, **({"context": "spawn"} if workers > 1 else {})},
-        **env_kwargs,
-    )  # fmt: skip
-    dt = float(envs.get_attr("control_dt_s")[0])
+    check_backend(backend, address)
+    if backend == "ray":
+        if videos:
+            raise ValueError("--videos renders on the local backend only; evaluate the video episodes with --backend local")
+        return _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address)
+    evaluator = BatchEvaluator(checkpoint, task, workers, render=bool(videos), max_steps=max_steps, inference_steps=inference_steps,
+                               action_steps=action_steps, device=device)  # fmt: skip
     results: list[EpisodeResult] = []
-    outcome: dict[int, EpisodeResult] = {}
-    limit = int(envs.get_attr("max_episode_steps")[0]) if max_steps is None else int(max_steps)
-    # Steps, not episodes: a failing episode runs for minutes. An episode that ends early adds its
-    # remaining steps at once, so the total (episodes x time limit) stays an upper bound.
-    bar = tqdm(total=episodes * limit, desc=f"eval {task} ({runner.modality})", unit="step", disable=not progress)
+    # Steps, not episodes: a failing episode runs for minutes.
+    bar = tqdm(total=episodes * evaluator.limit, desc=f"eval {task} ({evaluator.runner.modality})", unit="step", disable=not progress)
     try:
         for start in range(0, episodes, workers):
             indices = list(range(start, min(start + workers, episodes)))
-            seeds = [seed + i for i in indices] + [seed + indices[-1]] * (workers - len(indices))
-            obs, _ = envs.reset(seed=seeds)
-            runner.reset(seeds)
-            done = np.zeros(workers, bool)
-            done[len(indices) :] = True  # padding envs of a short last batch
-            steps = np.zeros(workers, int)
-            first_success = [None] * workers
-            peak_pad = np.zeros(workers)
-            peak_finger = [None] * workers
-            progress: list[dict[str, float]] = [{} for _ in range(workers)]
-            frames: dict[int, list[np.ndarray]] = {k: [] for k, i in enumerate(indices) if i < videos}
-            while not done.all():
-                action = runner.act(obs)
-                obs, _, terminated, truncated, info = envs.step(action)
-                if frames and steps.max() % 2 == 0:
-                    rendered = envs.render()
-                    for k in frames:
-                        if not done[k]:
-                            frames[k].append(rendered[k])
-                live = np.flatnonzero(~done)
-                bar.update(int(sum(1 for k in live if k < len(indices))))
-                for k in live:
-                    steps[k] += 1
-                    pads = _scalar(info, "pad_force_n", k)
-                    if pads is not None:
-                        peak_pad[k] = max(peak_pad[k], float(np.max(pads)))
-                    finger = _scalar(info, "peak_finger_force_n", k)
-                    if finger is not None:
-                        peak_finger[k] = float(finger)
-                    for key, value in _terms(info, k).items():
-                        progress[k][key] = max(progress[k].get(key, -np.inf), value)
-                    if first_success[k] is None and bool(_scalar(info, "is_success", k, False)):
-                        first_success[k] = steps[k]
-                    if terminated[k] or truncated[k]:
-                        done[k] = True
-                        success = first_success[k] is not None
-                        failure = None
-                        if not success:
-                            failure = _scalar(info, "failure", k) or _scalar(info, "truncation_reason", k) or ("time_limit" if truncated[k] else "unknown")
-                        outcome[k] = EpisodeResult(
-                            index=indices[k], seed=seeds[k], success=success, failure=failure, length=int(steps[k]),
-                            completion_time_s=round(first_success[k] * dt, 3) if success else None,
-                            peak_contact_force_n=round(float(peak_pad[k]), 4), peak_finger_force_n=peak_finger[k],
-                            progress={key: round(v, 4) for key, v in progress[k].items()},
-                        )  # fmt: skip
-                        if k < len(indices):
-                            bar.update(max(0, limit - int(steps[k])))
-            results.extend(outcome[k] for k in range(len(indices)))
-            outcome = {}
+            slots = {k for k, i in enumerate(indices) if i < videos}
+            batch, frames = evaluator.run_batch(indices, [seed + i for i in indices], slots, bar.update)
+            results.extend(batch)
             bar.set_postfix(episodes=f"{len(results)}/{episodes}", success=f"{sum(r.success for r in results)}/{len(results)}")
-            if video_dir is not None and frames:
-                import imageio.v2 as imageio
-
-                Path(video_dir).mkdir(parents=True, exist_ok=True)
-                for k, clip in frames.items():
-                    if clip:
-                        imageio.mimwrite(Path(video_dir) / f"episode_{indices[k]:04d}_seed{seeds[k]}.mp4", clip, fps=10, macro_block_size=8)
+            if video_dir is not None:
+                _write_clips(Path(video_dir), {indices[k]: clip for k, clip in frames.items() if clip}, seed)
     except KeyboardInterrupt as interrupt:
         bar.close()
-        envs.close(terminate=True)
-        raise EvaluationInterrupted(results + [outcome[k] for k in sorted(outcome)]) from interrupt
+        evaluator.close(terminate=True)
+        raise EvaluationInterrupted(results + [evaluator.finished[k] for k in sorted(evaluator.finished)]) from interrupt
     except BaseException:
         bar.close()
-        envs.close(terminate=True)
+        evaluator.close(terminate=True)
         raise
     bar.close()
-    envs.close()
+    evaluator.close()
     return results
 
 
+def _write_clips(video_dir: Path, clips: dict[int, list[np.ndarray]], seed: int) -> None:
+    """Episode index -> frames (every second step), as 10 fps MP4 files."""
+    import imageio.v2 as imageio
+
+    for index, clip in clips.items():
+        video_dir.mkdir(parents=True, exist_ok=True)
+        imageio.mimwrite(video_dir / f"episode_{index:04d}_seed{seed + index}.mp4", clip, fps=10, macro_block_size=8)
+
+
+def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address):
+    from tqdm import tqdm
+
+    from vihateleop_envs.distributed import run_tasks
+
+    jobs = [(str(checkpoint), task, i, seed + i, max_steps, inference_steps, action_steps, device) for i in range(episodes)]
+    results: dict[int, EpisodeResult] = {}
+    bar = tqdm(total=episodes, desc=f"eval {task} on Ray", unit="ep", disable=not progress)
+    try:
+        for index, result in run_tasks(evaluate_episode, jobs, address=address, num_cpus=workers):
+            results[index] = result
+            bar.update()
+            bar.set_postfix(success=f"{sum(r.success for r in results.values())}/{len(results)}")
+    except KeyboardInterrupt as interrupt:
+        raise EvaluationInterrupted([results[i] for i in sorted(results)]) from interrupt
+    finally:
+        bar.close()
+    return [results[i] for i in range(episodes)]
+
+
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
-    from vihateleop_envs.stats import wilson_interval
-
-    n = len(results)
-    k = sum(r.success for r in results)
-    low, high = wilson_interval(k, n)
-    times = [r.completion_time_s for r in results if r.success]
-    failures: dict[str, int] = {}
-    for r in results:
-        if not r.success:
-            failures[r.failure] = failures.get(r.failure, 0) + 1
-    return {
-        "episodes": n,
-        "successes": k,
-        "success_rate": k / n if n else 0.0,
-        "wilson_95": [low, high],
-        "mean_completion_time_s": float(np.mean(times)) if times else None,
-        "failure_reasons": failures,
-        "mean_length_steps": float(np.mean([r.length for r in results])) if results else None,
-        "mean_progress": mean_progress(results),
-    }
-
-
-def mean_progress(results: list[EpisodeResult]) -> dict[str, float]:
-    """Mean over episodes of each term's per-episode maximum (for a 0/1 term: the fraction of
-    episodes that reached it; for a count such as `stacked`: the mean count reached)."""
-    keys = list(results[0].progress or {}) if results else []
-    return {key: float(np.mean([(r.progress or {}).get(key, 0.0) for r in results])) for key in keys}
+    """`vihateleop_envs.episode.summarise` of evaluated episodes."""
+    return summarise_outcomes([r.to_dict() for r in results])
 
 
 def timestamp() -> str:

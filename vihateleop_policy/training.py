@@ -28,7 +28,6 @@ DistributedDataParallel, and rank 0 writes checkpoints (with every rank's noise-
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import logging
 import math
@@ -43,8 +42,8 @@ import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
+from vihateleop_envs.files import save_figure_atomic, write_csv_atomic, write_text_atomic
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
-from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -85,6 +84,26 @@ def _atomic_dir_replace(tmp: Path, final: Path) -> None:
         shutil.rmtree(old)
     else:
         os.replace(tmp, final)
+
+
+def dataset_settings(meta, provenance: dict[str, Any]) -> dict[str, Any]:
+    """Policy settings a dataset determines (a config may still override them): the taxel grid of
+    its tactile maps, and, for datasets that record their task's crop box (converted since the
+    box was written into `meta/vihateleop_source.json`), the point-normalisation box: the crop box
+    widened to every taxel position in the data, so that neither cloud nor taxels leave [-1, 1]
+    (the taxels of a hand at home lie above the crop box). Older datasets keep the config's box."""
+    settings: dict[str, Any] = {}
+    if "observation.tactile" in meta.features:
+        settings["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
+    if "crop_min_m" in provenance:
+        low, high = np.asarray(provenance["crop_min_m"], float), np.asarray(provenance["crop_max_m"], float)
+        taxels = meta.stats.get(TACTILE_POINTS)
+        if taxels is not None:
+            low = np.minimum(low, np.asarray(taxels["min"], float)[:3])
+            high = np.maximum(high, np.asarray(taxels["max"], float)[:3])
+        settings["workspace_min_m"] = tuple(round(float(v), 4) for v in low)
+        settings["workspace_max_m"] = tuple(round(float(v), 4) for v in high)
+    return settings
 
 
 class Trainer:
@@ -133,13 +152,14 @@ class Trainer:
             meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
         except Exception as exc:
             raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
-        overrides = dict(policy_overrides or {})
+        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
+
+        provenance = dataset_provenance(dataset_root)
+        overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")))
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
-        if "observation.tactile" in meta.features and "tactile_grid" not in overrides:
-            overrides["tactile_grid"] = tuple(meta.features["observation.tactile"]["shape"])
         tc = self.train_cfg
         optimiser = {"optimizer_lr": tc.lr, "optimizer_betas": tuple(tc.betas), "optimizer_weight_decay": tc.weight_decay,
                      "optimizer_grad_clip_norm": tc.grad_clip_norm, "scheduler_warmup_steps": tc.warmup_steps}  # fmt: skip
@@ -188,9 +208,6 @@ class Trainer:
         self.step = 0
         self.history: list[dict[str, float]] = []
         self.validation: list[dict[str, float]] = []
-        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
-
-        provenance = dataset_provenance(dataset_root)
         self.run_config = {
             "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
             "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),
@@ -391,18 +408,8 @@ class Trainer:
         if not self.history:
             return
         if self.validation:
-            tmp = self.out / ".validation.csv.tmp"
-            with open(tmp, "w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=list(self.validation[0]))
-                writer.writeheader()
-                writer.writerows(self.validation)
-            os.replace(tmp, self.out / "validation.csv")
-        tmp = self.out / ".loss.csv.tmp"
-        with open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(self.history[0]))
-            writer.writeheader()
-            writer.writerows(self.history)
-        os.replace(tmp, self.out / "loss.csv")
+            write_csv_atomic(self.out / "validation.csv", self.validation)
+        write_csv_atomic(self.out / "loss.csv", self.history)
         import matplotlib
 
         matplotlib.use("Agg")
@@ -422,6 +429,5 @@ class Trainer:
             right.set(xlabel="step", ylabel="held-out open-loop error (mrad)", title="dotted: holding still")
             right.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(self.out / ".loss.png.tmp.png", dpi=110)
+        save_figure_atomic(fig, self.out / "loss.png")
         plt.close(fig)
-        os.replace(self.out / ".loss.png.tmp.png", self.out / "loss.png")

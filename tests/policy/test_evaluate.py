@@ -43,10 +43,10 @@ def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
     assert [r.to_dict() for r in first] == [r.to_dict() for r in again]  # same seeds and workers, same episodes
     alone = run_episodes(runs["visual_tactile"] / "final", "ChipGrasp", 3, seed=1000, workers=1, progress=False, max_steps=25)
     # another batch size rounds differently (~1e-7 rad), which 25 steps do not turn into another outcome
-    assert [(r.seed, r.success, r.length) for r in alone] == [(r.seed, r.success, r.length) for r in first]
+    assert [(r.seed, r.success, r.n_steps) for r in alone] == [(r.seed, r.success, r.n_steps) for r in first]
     assert [r.peak_contact_force_n for r in alone] == pytest.approx([r.peak_contact_force_n for r in first], abs=1e-3)
     assert [r.seed for r in first] == [1000, 1001, 1002]
-    assert all(r.length == 25 and r.failure == "time_limit" for r in first if not r.success)
+    assert all(r.n_steps == 25 and r.failure == "time_limit" for r in first if not r.success)
     summary = summarise(first)
     k = sum(r.success for r in first)
     assert summary["episodes"] == 3 and summary["successes"] == k and summary["success_rate"] == k / 3
@@ -79,6 +79,7 @@ def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
         PolicyRunner(runs["vision"] / "final", 1, inference_steps=0)
 
 
+@pytest.mark.slow
 def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     import vihateleop_policy.rollout as rollout
 
@@ -216,7 +217,7 @@ def test_a_privileged_policy_reads_the_ground_truth_in_training_and_rollout(runs
     trainer.run(progress=False)
     assert trainer.ema.model.state_encoder.mlp[0].in_features == 23 + 12
     results = run_episodes(run / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=5)
-    assert len(results) == 1 and results[0].length == 5
+    assert len(results) == 1 and results[0].n_steps == 5
 
 
 def test_learning_curve_evaluates_each_checkpoint_once(runs, tmp_path, monkeypatch):
@@ -336,3 +337,33 @@ def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path)
     partial = json.loads((tmp_path / "r.partial.json").read_text())
     assert len(partial["episodes_detail"]) >= 1 and partial["interrupted"] and not out.exists()
     assert "finished episodes are in" in "".join(seen)
+
+
+def test_the_hierarchical_bootstrap_reduces_to_scipys_paired_bootstrap_for_one_run_each():
+    from scipy import stats as scipy_stats
+
+    from vihateleop_envs.stats import hierarchical_bootstrap_ci
+
+    rng = np.random.default_rng(7)
+    first, second = rng.random((1, 100)) < 0.4, rng.random((1, 100)) < 0.55
+    low, high = hierarchical_bootstrap_ci(first, second, resamples=20_000)
+    reference = scipy_stats.bootstrap((second[0].astype(float), first[0].astype(float)), lambda x, y: np.mean(x - y), paired=True,
+                                      vectorized=False, n_resamples=20_000, method="percentile", random_state=1).confidence_interval  # fmt: skip
+    assert low == pytest.approx(reference.low, abs=0.015) and high == pytest.approx(reference.high, abs=0.015)
+    assert hierarchical_bootstrap_ci(np.zeros((3, 10), bool), np.ones((3, 10), bool)) == (1.0, 1.0)
+    spread = [rng.random((1, 100)) < p for p in (0.2, 0.5, 0.8)]  # runs of one recipe that disagree
+    wide = hierarchical_bootstrap_ci(np.concatenate(spread), np.concatenate(spread), resamples=4000)
+    narrow = hierarchical_bootstrap_ci(np.concatenate([spread[1]] * 3), np.concatenate([spread[1]] * 3), resamples=4000)
+    assert wide[0] < narrow[0] <= 0 <= narrow[1] < wide[1]  # training-seed spread widens the interval
+
+
+def test_the_point_box_comes_from_the_datasets_crop_box_and_taxels(runs):
+    from vihateleop_envs.tasks.chip_grasp import ChipGraspEnv
+
+    config = json.loads((runs["visual_tactile"] / "final" / "config.json").read_text())
+    stats = json.loads((runs["visual_tactile"].parent / "data" / "meta" / "stats.json").read_text())["observation.tactile_points"]
+    low = np.minimum(ChipGraspEnv.crop_min_m, stats["min"][:3])
+    high = np.maximum(ChipGraspEnv.crop_max_m, stats["max"][:3])
+    np.testing.assert_allclose(config["workspace_min_m"], low, atol=1e-4)
+    np.testing.assert_allclose(config["workspace_max_m"], high, atol=1e-4)
+    assert high[2] > ChipGraspEnv.crop_max_m[2]  # the taxels of the hand at home lie above the crop box

@@ -1,7 +1,8 @@
 """`vihateleop-collect`: record demonstrations of a task into the raw demo format.
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
-        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2]
+        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2] \\
+        [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources: `expert`, the scripted joint-space experts (`demos/experts.py`); `operator`, the
 synthetic operators (`demos/operators/`) driving the real teleoperation stack
@@ -9,7 +10,7 @@ synthetic operators (`demos/operators/`) driving the real teleoperation stack
 `demos/teleop_recording.py` with the operator inputs and the haptic duties. For operators,
 `--haptics off` withholds the vibration feedback from the operator (the session still computes
 and records the duties), and `--parallel` sets the retargeter's parallelism term (`task`: the
-paper's per-task rule, `PARALLELISM_BY_TASK`; default `on`, see `OPERATOR_SESSION`).
+paper's per-task rule, each task's `retarget_parallelism`; default `on`, see `OPERATOR_SESSION`).
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -18,17 +19,21 @@ metadata. At the end `<out>/summary.json` holds the success rate, the mean compl
 successes and the failure reasons; `--videos K` renders the first K episodes to `<out>/videos/`.
 An operator episode also ends when its operator has finished its script (a few seconds after
 its last movement) or given up, with `truncation_reason` "operator_finished" / "operator_gave_up".
+
+`--backend ray` records every episode as a Ray task, on this machine or across a cluster
+(`vihateleop_envs.distributed`); the episode comes back to this process, which writes it, so the
+folder, the resume and the episodes themselves are those of the local backend.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
 import sys
 import time
-from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -37,8 +42,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode, write_episode
-from vihateleop_envs.errors import ConfigError
-from vihateleop_envs.files import write_text_atomic
+from vihateleop_envs.episode import failure_reason, run_episode, summarise
+from vihateleop_envs.errors import ConfigError, MissingExtraError
+from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 
 if TYPE_CHECKING:
     from vihateleop_envs.demos.operators import OperatorConfig
@@ -65,7 +71,7 @@ def _env(task: str, render: bool):
     return _worker_envs[key]
 
 
-def run_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
+def record_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
                 parallel: str = "on") -> dict[str, Any]:  # fmt: skip
     """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
     `haptics` and `parallel` apply to the operator source only."""
@@ -86,20 +92,24 @@ def run_episode(task: str, source: str, index: int, seed: int, out: str, video: 
     recorder.start(obs)
     frames = [env.render()] if video else []
     started = time.perf_counter()
-    for step in range(env.max_episode_steps):
+
+    def step():
         action = expert.act()
-        obs, reward, terminated, truncated, info = env.step(action)
-        recorder.record(action, obs, reward, terminated, truncated, info)
-        if video and step % 2 == 1:
-            frames.append(env.render())
-        if terminated or truncated:
-            break
-    extra = {"planning_failure": expert.planning_failure}
-    episode = recorder.finish(extra)
+        result = env.step(action)
+        recorder.record(action, *result)
+        return result
+
+    run_episode(step, env.max_episode_steps, env.control_dt_s, after_step=_frame_grabber(env, frames) if video else None)
+    episode = recorder.finish({"planning_failure": expert.planning_failure})
     write_episode(episode_path(out, index), episode)
     if video:
         _write_video(out, index, frames)
-    return _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+    return episode_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
+
+
+def _frame_grabber(env, frames: list):
+    """An `after_step` that renders every second step into `frames` (videos at 10 fps)."""
+    return lambda index, _: frames.append(env.render()) if index % 2 == 1 else None
 
 
 def _write_video(out: str, index: int, frames: list) -> None:
@@ -128,7 +138,7 @@ def _session(task: str, render: bool, haptics: bool, parallel: str):
         sides = [robot.side for robot in env.robots]
         feedback = HapticFeedback(sides) if haptics else None
         idle = ReplayInput.from_keypoints(np.zeros((1, 21, 3)), wrist=Pose.identity())  # replaced per episode
-        session = TeleopSession(env, idle, session_config(_parallel_flag(parallel)), task=task,
+        session = TeleopSession(env, idle, session_config(_parallel_flag(parallel)),
                                 sinks=feedback.sinks() if feedback is not None else None)  # fmt: skip
         _worker_sessions[key] = (session, feedback)
     return _worker_sessions[key]
@@ -165,47 +175,34 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     session.recorder = hook
     frames = [env.render()] if video else []
     started = time.perf_counter()
-    ended_by = None
-    max_stacked = None
+
+    def operator_done() -> str | None:
+        return ("operator_gave_up" if operator.gave_up else "operator_finished") if operator.finished else None
+
     try:
-        for step in range(env.max_episode_steps):
-            _, _, terminated, truncated, info = session.step()
-            if "stacked" in info:
-                max_stacked = max(max_stacked or 0, int(info["stacked"]))
-            if video and step % 2 == 1:
-                frames.append(env.render())
-            if terminated or truncated:
-                break
-            if operator.finished:
-                ended_by = "operator_gave_up" if operator.gave_up else "operator_finished"
-                break
+        _, tracker = run_episode(session.step, env.max_episode_steps, env.control_dt_s,
+                                 after_step=_frame_grabber(env, frames) if video else None, stop=operator_done)  # fmt: skip
     finally:
         session.recorder = None
-    extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up}
-    if ended_by is not None:
-        extra["truncation_reason"] = ended_by
-    if max_stacked is not None:
-        extra["max_stacked"] = max_stacked
+    extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up, "truncation_reason": tracker.truncation_reason}
     episode = hook.finish(session.observation, extra)
     write_episode(Path(episode_file) if episode_file else episode_path(out, index), episode)
     if video:
         _write_video(out, index, frames)
-    row = _summary_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
-    return row | ({"max_stacked": max_stacked} if max_stacked is not None else {})
+    return episode_row(index, episode.meta) | {"wall_s": round(time.perf_counter() - started, 2)}
 
 
-def _summary_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:
-    reason = None
+def episode_row(index: int, meta: dict[str, Any]) -> dict[str, Any]:
+    """An episode's row of the collection summary (and a study trial's), from its metadata."""
+    failure = None
     if not meta["success"]:
-        reason = meta.get("failure") or ("planning" if meta.get("planning_failure") else None) or meta.get("truncation_reason") or "unknown"
-    return {
-        "index": index,
-        "seed": meta["seed"],
-        "success": bool(meta["success"]),
-        "failure": reason,
-        "n_steps": meta["n_steps"],
-        "completion_time_s": meta.get("completion_time_s"),
-    }
+        failure = failure_reason(failure=meta.get("failure"), truncation_reason=meta.get("truncation_reason"),
+                                 truncated=bool(meta.get("truncated")), planning_failure=meta.get("planning_failure"))  # fmt: skip
+    progress = meta.get("progress")
+    if progress is None and "max_stacked" in meta:  # CubeStack episodes recorded before `progress`
+        progress = {"stacked": float(meta["max_stacked"])}
+    return {"index": index, "seed": meta["seed"], "success": bool(meta["success"]), "failure": failure,
+            "n_steps": meta["n_steps"], "completion_time_s": meta.get("completion_time_s"), "progress": progress or {}}  # fmt: skip
 
 
 def _check_config(out: Path, config: dict[str, Any]) -> None:
@@ -260,26 +257,38 @@ def _existing(out: Path, index: int, config: dict[str, Any]) -> dict[str, Any] |
     if wrong:
         found = ", ".join(f"{k} {a!r} (this collection: {b!r})" for k, (a, b) in wrong.items())
         raise ConfigError(f"{path} is not an episode of this collection: {found}; use another --out")
-    return _summary_row(index, meta)
+    return episode_row(index, meta)
 
 
-def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    successes = [r for r in rows if r["success"]]
-    times = [r["completion_time_s"] for r in successes if r["completion_time_s"] is not None]
-    return {
-        "episodes": len(rows),
-        "successes": len(successes),
-        "success_rate": round(len(successes) / len(rows), 4) if rows else 0.0,
-        "mean_completion_time_s": round(float(np.mean(times)), 3) if times else None,
-        "failure_reasons": dict(Counter(r["failure"] for r in rows if not r["success"])),
-    }
+def record_episode_remote(*args) -> tuple[dict[str, Any], bytes]:
+    """`record_episode` on a Ray worker: recorded into a private temporary folder there, returned
+    to the driver as (summary row, the episode file's bytes), which the driver writes."""
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="vihateleop-episode-")
+    try:
+        task, source, index, seed, _out, _video, *operator_settings = args
+        row = record_episode(task, source, index, seed, folder, False, *operator_settings)
+        return row, episode_path(folder, index).read_bytes()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
-def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
-            progress: bool = True, haptics: bool | None = None, parallel: str | None = None) -> dict[str, Any]:  # fmt: skip
-    """Record `episodes` episodes (resuming), returning the summary that is also written to
-    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings."""
+def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | None):
+    """Yield the summary rows of `record_episode` jobs run as Ray tasks, writing each episode here."""
+    from vihateleop_envs.distributed import run_tasks
+
+    for _, (row, data) in run_tasks(record_episode_remote, args, address=address, num_cpus=workers):
+        write_bytes_atomic(episode_path(out, row["index"]), data)
+        yield row
+
+
+def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
+                       parallel: str | None, backend: str, address: str | None) -> dict[str, Any]:  # fmt: skip
+    """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
+    from vihateleop_envs.distributed import check_backend
 
     if task not in vihateleop_envs.TASKS:
         raise ConfigError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
@@ -287,6 +296,9 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         raise ConfigError(f"unknown source {source!r}; available: {list(SOURCES)}")
     if episodes < 1 or workers < 1 or videos < 0:
         raise ConfigError("--episodes and --workers must be >= 1 and --videos >= 0")
+    check_backend(backend, address)
+    if backend == "ray" and videos:
+        raise ConfigError("--videos renders on the local backend only; record the video episodes with --backend local")
     config = {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"}
     if source == "operator":
         haptics = True if haptics is None else bool(haptics)
@@ -295,6 +307,18 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         config |= {"haptics": haptics, "parallel": parallel}
     elif haptics is not None or parallel is not None:
         raise ConfigError("haptics and parallel are settings of the operator source (--source operator)")
+    return config
+
+
+def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
+            progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
+            address: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Record `episodes` episodes (resuming), returning the summary that is also written to
+    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings.
+    `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
+    picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
+    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address)
+    haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a folder")
@@ -322,25 +346,25 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     extra = (haptics, parallel) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
-    if workers == 1:
-        results = (run_episode(*a) for a in args)
-        for row in results:
+    with contextlib.ExitStack() as stack:
+        if backend == "ray":
+            finished = _record_on_ray(args, out, workers, address)
+        elif workers == 1:
+            finished = (record_episode(*a) for a in args)
+        else:
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                                           initializer=_exit_with_parent, initargs=(os.getpid(),)))  # fmt: skip
+            finished = (future.result() for future in as_completed([pool.submit(record_episode, *a) for a in args]))
+        for row in finished:
             rows[row["index"]] = row
             bar.update()
             bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
-                                 initargs=(os.getpid(),)) as pool:  # fmt: skip
-            for future in as_completed([pool.submit(run_episode, *a) for a in args]):
-                row = future.result()
-                rows[row["index"]] = row
-                bar.update()
-                bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
     summary = {"task": task, "source": source, "seed": seed, **{k: v for k, v in config.items() if k in ("haptics", "parallel")},
                **summarise(ordered),
-               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "episodes_detail": ordered}  # fmt: skip
+               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
+               "episodes_detail": ordered}  # fmt: skip
     _write_json(out / "summary.json", summary)
     return summary
 
@@ -360,13 +384,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator source: the retargeter's parallelism term (default on; task = the paper's per-task rule)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="local: worker processes on this machine; ray: one Ray task per episode, on this machine or a cluster")
+    parser.add_argument("--address", help="--backend ray: a running Ray cluster (auto, or HOST:PORT of its head); default a private local one")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
         haptics = None if args.haptics is None else args.haptics == "on"
         summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
-                          haptics=haptics, parallel=args.parallel)  # fmt: skip
-    except (ConfigError, CorruptEpisodeError) as err:
+                          haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address)  # fmt: skip
+    except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2
     except OSError as err:  # an --out that cannot be created or written

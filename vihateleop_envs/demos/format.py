@@ -28,7 +28,8 @@ Arrays (float32 unless stated):
 `meta` (a 0-d unicode array) holds JSON: `format_version`, `task`, `env_id`, `env_kwargs`, `seed`,
 `source` ("expert", "operator" or "teleop"), `source_config`, `success`, `failure` (reason or
 null), `truncation_reason`, `n_steps`, `control_dt_s`, `completion_time_s` (time of success, or
-null), `created_utc`, `software_version`.
+null), `progress`, `peak_contact_force_n`, `peak_finger_force_n` (`vihateleop_envs.episode`;
+absent in episodes recorded before them), `created_utc`, `software_version`.
 
 Writes go to a hidden temporary file in the same folder and are renamed into place, so a crash
 never leaves a half episode under an episode name. `read_episode` validates everything it loads
@@ -37,10 +38,9 @@ and raises `CorruptEpisodeError` naming the file and the problem.
 
 from __future__ import annotations
 
+import io
 import json
-import os
 import re
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.files import write_bytes_atomic
 
 FORMAT_VERSION = 1
 EPISODE_PATTERN = re.compile(r"^episode_(\d{6})\.npz$")
@@ -155,19 +156,9 @@ def write_episode(path: Path | str, episode: Episode) -> Path:
     problem = validate(episode.arrays, episode.meta)
     if problem:
         raise CorruptEpisodeError(path, f"refusing to write an inconsistent episode: {problem}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; episodes are ordinary data files
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, meta=np.array(json.dumps(episode.meta)), **episode.arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(json.dumps(episode.meta)), **episode.arrays)
+    return write_bytes_atomic(path, buffer.getvalue())
 
 
 def read_meta(path: Path | str) -> dict[str, Any]:
