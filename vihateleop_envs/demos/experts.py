@@ -9,6 +9,7 @@ the next action and keeps holding the last command once the script is done.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import ClassVar
 
 import numpy as np
 
@@ -19,7 +20,9 @@ from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg
 
 
 class ScriptedExpert:
-    """Base class: subclasses write `script()`, a generator of actions."""
+    """Base class: subclasses set `task` and write `script()`, a generator of actions."""
+
+    task: ClassVar[str] = ""
 
     def __init__(self, env: ViHaTeleopEnv):
         self.env = env
@@ -61,6 +64,8 @@ class PegInHoleExpert(ScriptedExpert):
     """Thumb-index pinch near the tube top; lift; servo the tube bottom onto the target hole axis
     (the 1.5 mm clearance leaves no room for open-loop placement); push it down; let go."""
 
+    task = "PegInHole"
+
     def script(self):
         env = self.env
         arm = ArmSkills(env)
@@ -90,6 +95,8 @@ class PegInHoleExpert(ScriptedExpert):
 
 
 class CubeStackExpert(ScriptedExpert):
+    task = "CubeStack"
+
     def script(self):
         env = self.env
         arm = ArmSkills(env)
@@ -105,6 +112,8 @@ class CubeStackExpert(ScriptedExpert):
 
 
 class FruitPlaceExpert(ScriptedExpert):
+    task = "FruitPlace"
+
     def script(self):
         env = self.env
         arm = ArmSkills(env)
@@ -121,6 +130,8 @@ class FruitPlaceExpert(ScriptedExpert):
 
 class BimanualHandoverExpert(ScriptedExpert):
     """Right hand lifts the container from above; the left takes it from the side; the right lets go."""
+
+    task = "BimanualHandover"
 
     def script(self):
         env = self.env
@@ -147,6 +158,8 @@ class EggTransferExpert(ScriptedExpert):
     """A light pinch (4 mm squeeze: about 1.5 N on the thumb against a 2.5 N break force), closed
     and opened slowly; the egg is set down on the bowl floor before the hand opens."""
 
+    task = "EggTransfer"
+
     def script(self):
         env = self.env
         arm = ArmSkills(env)
@@ -159,6 +172,8 @@ class EggTransferExpert(ScriptedExpert):
 
 
 class ChipGraspExpert(ScriptedExpert):
+    task = "ChipGrasp"
+
     def script(self):
         env = self.env
         arm = ArmSkills(env)
@@ -170,14 +185,8 @@ class ChipGraspExpert(ScriptedExpert):
         yield from arm.hold(2.0)
 
 
-EXPERTS: dict[str, type[ScriptedExpert]] = {
-    "PegInHole": PegInHoleExpert,
-    "CubeStack": CubeStackExpert,
-    "FruitPlace": FruitPlaceExpert,
-    "BimanualHandover": BimanualHandoverExpert,
-    "EggTransfer": EggTransferExpert,
-    "ChipGrasp": ChipGraspExpert,
-}
+EXPERTS: dict[str, type[ScriptedExpert]] = {cls.task: cls for cls in ScriptedExpert.__subclasses__()}
+"""Task name -> its expert (every `ScriptedExpert` subclass in this module, by its `task`)."""
 
 
 def make_expert(task: str, env: ViHaTeleopEnv) -> ScriptedExpert:

@@ -204,12 +204,7 @@ class SerialSink(HapticSink):
 
     def _drop_connection(self, reason: str) -> None:
         logger.warning("haptics device %s lost (%s); will retry every %.2f s", self.port, reason, self.reconnect_interval_s)
-        if self._serial is not None:
-            try:
-                self._serial.close()
-            except (serial.SerialException, OSError):
-                pass
-        self._serial = None
+        self.close()
 
     def send(self, duty: np.ndarray) -> bool:
         frame = encode_frame(duty)

@@ -227,11 +227,5 @@ class ChipGraspOperator(SyntheticOperator):
         yield from self.wait(3.0)
 
 
-OPERATORS: dict[str, type[SyntheticOperator]] = {
-    "PegInHole": PegInHoleOperator,
-    "CubeStack": CubeStackOperator,
-    "FruitPlace": FruitPlaceOperator,
-    "BimanualHandover": BimanualHandoverOperator,
-    "EggTransfer": EggTransferOperator,
-    "ChipGrasp": ChipGraspOperator,
-}
+OPERATORS: dict[str, type[SyntheticOperator]] = {cls.task: cls for cls in SyntheticOperator.__subclasses__() if cls.task}
+"""Task name -> its operator (every `SyntheticOperator` subclass, by its `task`)."""
