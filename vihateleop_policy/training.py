@@ -14,7 +14,8 @@ Run layout (`out/`):
     checkpoints/last              name of the newest complete checkpoint (written last)
     final -> the last checkpoint's pretrained_model (a copy), the one evaluation uses
 
-Checkpoints are written into a temporary folder and renamed, so a killed run loses at most
+Checkpoints (`checkpoints.py`: their files and the resume rule; `training_log.py`: the CSV files
+and the plot) are written into a temporary folder and renamed, so a killed run loses at most
 `checkpoint_every` steps; `resume=True` continues from `checkpoints/last` bit for bit (same
 batches, same noise) because every random stream (the window sampler, the torch generator for
 diffusion noise and steps) is part of the state.
@@ -32,9 +33,8 @@ import json
 import logging
 import math
 import os
-import shutil
 import time
-from dataclasses import MISSING, asdict, fields, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,48 +42,24 @@ import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
-from vihateleop_envs.files import save_figure_atomic, write_csv_atomic, write_text_atomic
+from vihateleop_envs.files import write_text_atomic
+from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
     BUDGET_KEYS, EXECUTION_KEYS, OPTIMISER_KEYS, POLICY_KEYS, TRAIN_KEYS, TrainConfig, TrainingError, load_run_config,
 )
+from vihateleop_policy.training_log import describe_validation, write_training_log
 from vihateleop_policy.validation import holdout_frames, open_loop_error
 
-TRAIN_DEFAULTS = asdict(TrainConfig())
-POLICY_DEFAULTS = {f.name: f.default for f in fields(ViTacDiffusionConfig) if f.name in POLICY_KEYS and f.default is not MISSING}
-
 logger = logging.getLogger("vihateleop.train")
-
-
-def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
-    """'key: old in the checkpoint, new now' for every leaf that differs between two nested dicts."""
-    out = []
-    for key in sorted(set(old) | set(new)):
-        a, b = old.get(key), new.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += _differences(a, b, f"{prefix}{key}.")
-        elif a != b and not (isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)) and list(a) == list(b)):
-            out.append(f"{prefix}{key}: {a!r} in the checkpoint, {b!r} now")
-    return out
 
 
 def _ema_update(ema: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
     with torch.no_grad():
         for e, p in zip(ema.parameters(), model.parameters()):
             e.mul_(decay).add_(p.detach(), alpha=1 - decay)
-
-
-def _atomic_dir_replace(tmp: Path, final: Path) -> None:
-    if final.exists():
-        old = final.with_name(f".{final.name}.old")
-        shutil.rmtree(old, ignore_errors=True)
-        os.replace(final, old)
-        os.replace(tmp, final)
-        shutil.rmtree(old)
-    else:
-        os.replace(tmp, final)
 
 
 def dataset_settings(meta, provenance: dict[str, Any]) -> dict[str, Any]:
@@ -106,6 +82,23 @@ def dataset_settings(meta, provenance: dict[str, Any]) -> dict[str, Any]:
     return settings
 
 
+def _dataset_meta(dataset_root: str | Path):
+    """(LeRobot metadata, our provenance record) of a local dataset, or a `TrainingError` naming
+    what is missing or unreadable (never a fall-back to the Hub)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    from vihateleop_envs.demos.convert import dataset_provenance, local_file_problems
+
+    problems = local_file_problems(dataset_root)
+    if problems:
+        raise TrainingError(f"{dataset_root} is not a complete local LeRobot dataset: " + "; ".join(problems))
+    try:
+        meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
+    except Exception as exc:
+        raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
+    return meta, dataset_provenance(dataset_root)
+
+
 class Trainer:
     """One training run; `run()` trains to `train.steps`, resuming when asked."""
 
@@ -119,42 +112,65 @@ class Trainer:
         device: str = "auto",
     ):
         from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
-        from vihateleop_policy.processor_vitac import floor_min_max, make_vitac_diffusion_pre_post_processors
 
         self.out = Path(out)
         self.train_cfg = train or TrainConfig()
         torch.set_num_threads(self.train_cfg.num_threads)
+        self._setup_processes(device)
+        meta, provenance = _dataset_meta(dataset_root)
+        inputs = self._configure_policy(meta, provenance, modality, policy_overrides)
+        self._load_data(dataset_root, meta, inputs)
+        torch.manual_seed(self.train_cfg.seed)
+        self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
+        self.ema = copy.deepcopy(self.policy).eval()
+        self.model = self.policy
+        if self.world_size > 1:
+            from torch.nn.parallel import DistributedDataParallel
+
+            self.model = DistributedDataParallel(self.policy)
+        tc = self.train_cfg
+        self.optimizer = torch.optim.AdamW(self.policy.parameters(), lr=tc.lr, betas=tc.betas, weight_decay=tc.weight_decay)
+        self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
+        self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed, indices=self.train_frames)
+        self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1 + self.rank)
+        self.step = 0
+        self.history: list[dict[str, float]] = []
+        self.validation: list[dict[str, float]] = []
+        from vihateleop_envs.demos.convert import dataset_fingerprint
+
+        self.run_config = {
+            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
+            "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),
+            "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
+            "modality": modality, "device": self.device,
+            "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
+        }  # fmt: skip
+
+    # ------------------------------------------------------------------ setup
+    def _setup_processes(self, device: str) -> None:
+        """The device, and with torchrun the rank, world size and process group."""
         try:
             self.device = resolve_device(device)
         except ValueError as exc:
             raise TrainingError(str(exc)) from exc
         self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
         self.rank = int(os.environ.get("RANK", "0"))
-        if self.world_size > 1:
-            import torch.distributed as dist
+        if self.world_size == 1:
+            return
+        import torch.distributed as dist
 
-            if self.train_cfg.batch_size % self.world_size:
-                raise TrainingError(f"train.batch_size ({self.train_cfg.batch_size}) must be a multiple of the {self.world_size} processes")
-            if self.device.startswith("cuda"):
-                local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-                self.device = f"cuda:{local_rank}"
-                torch.cuda.set_device(local_rank)
-            if not dist.is_initialized():
-                dist.init_process_group("nccl" if self.device.startswith("cuda") else "gloo")
-        from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+        if self.train_cfg.batch_size % self.world_size:
+            raise TrainingError(f"train.batch_size ({self.train_cfg.batch_size}) must be a multiple of the {self.world_size} processes")
+        if self.device.startswith("cuda"):
+            local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+            self.device = f"cuda:{local_rank}"
+            torch.cuda.set_device(local_rank)
+        if not dist.is_initialized():
+            dist.init_process_group("nccl" if self.device.startswith("cuda") else "gloo")
 
-        from vihateleop_envs.demos.convert import local_file_problems
-
-        problems = local_file_problems(dataset_root)
-        if problems:
-            raise TrainingError(f"{dataset_root} is not a complete local LeRobot dataset: " + "; ".join(problems))
-        try:
-            meta = LeRobotDatasetMetadata(f"local/{Path(dataset_root).name}", root=dataset_root)
-        except Exception as exc:
-            raise TrainingError(f"{dataset_root} is not a readable LeRobot dataset ({exc})") from exc
-        from vihateleop_envs.demos.convert import dataset_fingerprint, dataset_provenance
-
-        provenance = dataset_provenance(dataset_root)
+    def _configure_policy(self, meta, provenance: dict[str, Any], modality: str, policy_overrides: dict[str, Any] | None) -> dict:
+        """`self.policy_cfg` from the dataset's features and settings, the overrides and the optimiser
+        settings of `train` (one source: the checkpoint's config says what trained it); returns the inputs."""
         overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")))
@@ -170,6 +186,12 @@ class Trainer:
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise TrainingError(f"bad policy settings: {exc}") from exc
+        return inputs
+
+    def _load_data(self, dataset_root: str | Path, meta, inputs: dict) -> None:
+        """The in-memory windows, the held-out split, the step budget of `epochs`, the processors."""
+        from vihateleop_policy.processor_vitac import floor_min_max, make_vitac_diffusion_pre_post_processors
+
         spec = WindowSpec(
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
             observation_keys=tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
@@ -192,29 +214,6 @@ class Trainer:
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in normalised}
         stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
-        torch.manual_seed(self.train_cfg.seed)
-        self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
-        self.ema = copy.deepcopy(self.policy).eval()
-        self.model = self.policy
-        if self.world_size > 1:
-            from torch.nn.parallel import DistributedDataParallel
-
-            self.model = DistributedDataParallel(self.policy)
-        tc = self.train_cfg
-        self.optimizer = torch.optim.AdamW(self.policy.parameters(), lr=tc.lr, betas=tc.betas, weight_decay=tc.weight_decay)
-        self.scheduler = get_cosine_schedule_with_warmup(self.optimizer, tc.warmup_steps, tc.steps)
-        self.sampler = RandomWindowSampler(self.dataset, tc.batch_size, seed=tc.seed, indices=self.train_frames)
-        self.generator = torch.Generator(device="cpu").manual_seed(tc.seed + 1 + self.rank)
-        self.step = 0
-        self.history: list[dict[str, float]] = []
-        self.validation: list[dict[str, float]] = []
-        self.run_config = {
-            "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
-            "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),
-            "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
-            "modality": modality, "device": self.device,
-            "policy": {k: v for k, v in asdict(self.policy_cfg).items() if k in POLICY_KEYS}, "train": asdict(tc),
-        }  # fmt: skip
 
     # ------------------------------------------------------------------ checkpoints
     def _state(self) -> dict[str, Any]:
@@ -250,58 +249,17 @@ class Trainer:
 
     def save_checkpoint(self) -> Path:
         state = self._state()  # collective: every rank takes part
-        ckpt_root = self.out / "checkpoints"
-        name = f"step_{self.step:06d}"
-        if self.rank != 0:
-            self._barrier()
-            return ckpt_root / name
-        ckpt_root.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt_root / f".{name}.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        (tmp / "pretrained_model").mkdir(parents=True)
-        self.ema.save_pretrained(tmp / "pretrained_model")
-        self.preprocessor.save_pretrained(tmp / "pretrained_model")
-        self.postprocessor.save_pretrained(tmp / "pretrained_model")
-        torch.save(state, tmp / "training_state.pt")
-        _atomic_dir_replace(tmp, ckpt_root / name)
-        write_text_atomic(ckpt_root / "last", name)
+        if self.rank == 0:
+            path = write_checkpoint(self.out, self.step, [self.ema, self.preprocessor, self.postprocessor], state)
+        else:
+            path = self.out / "checkpoints" / f"step_{self.step:06d}"
         self._barrier()
-        return ckpt_root / name
-
-    def _readable_state(self, newest: str) -> tuple[Path, dict[str, Any]]:
-        """The newest checkpoint whose training state loads, starting at `newest`; an unreadable
-        one (truncated by a full disk, damaged) is reported and the one before it is tried."""
-        root = self.out / "checkpoints"
-        names = sorted((p.name for p in root.glob("step_*") if p.is_dir() and p.name <= newest), reverse=True)
-        for name in names:
-            path = root / name / "training_state.pt"
-            try:
-                state = torch.load(path, map_location=self.device, weights_only=False)
-            except Exception as exc:  # torch raises RuntimeError, EOFError, UnpicklingError... for damaged files
-                logger.warning("%s is unreadable (%s: %s); trying the checkpoint before it", path, type(exc).__name__, exc)
-                continue
-            if name != newest:
-                logger.warning("resuming from %s instead of the damaged %s", name, newest)
-            return path, state
-        raise TrainingError(f"no readable checkpoint in {root} (tried {', '.join(names) or 'none'})")
+        return path
 
     def load_checkpoint(self) -> None:
-        last = self.out / "checkpoints" / "last"
-        if not last.is_file():
-            raise TrainingError(f"nothing to resume in {self.out} (no checkpoints/last)")
-        path, state = self._readable_state(last.read_text().strip())
+        path, state = readable_state(self.out, self.device)
         saved = state["run_config"]
-
-        def results_affecting(config: dict) -> dict:  # how often to log or save, and threads, may change; the budget may grow
-            # A setting added to the code after a checkpoint was made counts as its default there.
-            train = TRAIN_DEFAULTS | (config.get("train") or {})
-            train = {k: v for k, v in train.items() if k not in EXECUTION_KEYS | BUDGET_KEYS}
-            return {"modality": config.get("modality"), "policy": POLICY_DEFAULTS | (config.get("policy") or {}), "train": train}
-
-        differences = _differences(results_affecting(saved), results_affecting(self.run_config))
-        for key in ("dataset", "dataset_frames", "dataset_fingerprint"):
-            if key in saved and saved[key] != self.run_config[key]:
-                differences.append(f"{key}: {saved[key]} in the checkpoint, {self.run_config[key]} now")
+        differences = resume_differences(saved, self.run_config)
         if differences:
             raise TrainingError(f"checkpoint {path} was made with other settings or data; start a new run (another --out) or use them: "
                                 + "; ".join(differences))  # fmt: skip
@@ -381,15 +339,11 @@ class Trainer:
                     self.validate()
                 self.save_checkpoint()
                 if self.rank == 0:
-                    self._write_curves()
+                    write_training_log(self.out, self.history, self.validation, f"{self.policy_cfg.modality} policy")
         bar.close()
         if self.rank == 0:
-            last = self.out / "checkpoints" / (self.out / "checkpoints" / "last").read_text().strip()
-            tmp = self.out / ".final.tmp"
-            shutil.rmtree(tmp, ignore_errors=True)
-            shutil.copytree(last / "pretrained_model", tmp)
-            _atomic_dir_replace(tmp, self.out / "final")
-            self._write_curves()
+            publish_final(self.out)
+            write_training_log(self.out, self.history, self.validation, f"{self.policy_cfg.modality} policy")
         self._barrier()
         return self.out / "final"
 
@@ -399,35 +353,5 @@ class Trainer:
         row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, self.dataset.batch(self.holdout),
                                                     seed=self.train_cfg.seed)  # fmt: skip
         self.validation.append(row)
-        groups = [k[: -len("_mrad")] for k in row if k.endswith("_mrad") and not k.endswith("hold_still_mrad")]
-        logger.info("step %d: held-out open-loop error %s", self.step,
-                    ", ".join(f"{g} {row[f'{g}_mrad']:.2f} mrad (holding still {row[f'{g}_hold_still_mrad']:.2f})" for g in groups))  # fmt: skip
+        logger.info("step %d: held-out open-loop error %s", self.step, describe_validation(row))
         return row
-
-    def _write_curves(self) -> None:
-        if not self.history:
-            return
-        if self.validation:
-            write_csv_atomic(self.out / "validation.csv", self.validation)
-        write_csv_atomic(self.out / "loss.csv", self.history)
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        steps = [r["step"] for r in self.history]
-        fig, axes = plt.subplots(1, 2 if self.validation else 1, figsize=(11 if self.validation else 6, 3.5), squeeze=False)
-        ax = axes[0, 0]
-        ax.plot(steps, [r["loss"] for r in self.history])
-        ax.set(xlabel="step", ylabel="diffusion loss (MSE)", yscale="log", title=f"{self.policy_cfg.modality} policy")
-        if self.validation:
-            right = axes[0, 1]
-            groups = [k[: -len("_mrad")] for k in self.validation[0] if k.endswith("_mrad") and not k.endswith("hold_still_mrad")]
-            for key, colour in zip(groups, ("C0", "C1", "C2")):
-                right.plot([r["step"] for r in self.validation], [r[f"{key}_mrad"] for r in self.validation], "o-", color=colour, label=key)
-                right.axhline(self.validation[-1][f"{key}_hold_still_mrad"], color=colour, ls=":", lw=1)
-            right.set(xlabel="step", ylabel="held-out open-loop error (mrad)", title="dotted: holding still")
-            right.legend(fontsize=8)
-        fig.tight_layout()
-        save_figure_atomic(fig, self.out / "loss.png")
-        plt.close(fig)

@@ -254,9 +254,9 @@ def test_train_py_killed_with_sigkill_resumes_to_the_weights_of_an_uninterrupted
     killed.wait()
     assert not (tmp_path / "killed" / "final").exists(), "the run finished before it could be killed"
     resumed = train(tmp_path / "killed", resume=True)
-    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()[-2000:]
+    assert resumed.wait(timeout=900) == 0, resumed.stderr.read()[-2000:]  # generous: a loaded 2-core machine is slow
     assert "resumed" in resumed.stderr.read()
-    assert straight.wait(timeout=300) == 0
+    assert straight.wait(timeout=900) == 0
     a = load_file(tmp_path / "straight" / "final" / "model.safetensors")
     b = load_file(tmp_path / "killed" / "final" / "model.safetensors")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

@@ -24,10 +24,15 @@ Noise (all metres / radians, one sample per control step, reproducible from one
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.teleop.frames import mat_to_quat, quat_to_mat
+
+Steps = Iterator[None]
+"""An operator's script or movement: a generator advanced once per control step."""
 
 
 def min_jerk(tau: float | np.ndarray) -> float | np.ndarray:
