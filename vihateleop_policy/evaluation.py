@@ -28,7 +28,6 @@ run's rate, the pooled rates and the seed spread, and keeps McNemar's test for t
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 import time
@@ -41,7 +40,7 @@ from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
-from vihateleop_policy.rollout import EvaluationInterrupted, run_episodes, summarise, timestamp
+from vihateleop_policy.rollout import EvaluationInterrupted, checkpoint_sha1, run_episodes, summarise, timestamp
 
 
 def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -53,10 +52,6 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     if not (checkpoint / "model.safetensors").is_file():
         raise FileNotFoundError(f"{run} holds no final checkpoint ({checkpoint}/model.safetensors)")
     return checkpoint, config
-
-
-def checkpoint_sha1(checkpoint: Path) -> str:
-    return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
 
 
 def batch_size(workers: int, backend: str) -> int:

@@ -20,7 +20,6 @@ checkpoint, atomically; a rerun skips the checkpoints already evaluated (same we
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import re
 import sys
@@ -84,16 +83,12 @@ def check_diagnostic_seeds(info: RunInfo, seed: int, episodes: int) -> None:
             raise ValueError(f"curve seeds {overlap[0]}..{overlap[-1]} overlap {info.path}'s {name} seeds; choose another --seed")
 
 
-def _sha1(checkpoint: Path) -> str:
-    return hashlib.sha1((checkpoint / "model.safetensors").read_bytes()).hexdigest()
-
-
 def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 1, out: str | Path | None = None,
           progress: bool = True, max_steps: int | None = None, steps: list[int] | None = None) -> dict[str, Any]:  # fmt: skip
     """Evaluate every `every`-th checkpoint of `run` (and always the last), or those at `steps`;
     returns the curve dict written to its JSON file. `max_steps` shortens the episodes (checks only)."""
     from vihateleop_policy.report import machine, write_json
-    from vihateleop_policy.rollout import run_episodes, summarise
+    from vihateleop_policy.rollout import checkpoint_sha1, run_episodes, summarise
 
     info = run_info(run)
     check_diagnostic_seeds(info, seed, episodes)
@@ -122,7 +117,7 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
               "machine": machine()}  # fmt: skip
     rows = dict(done)
     for step, checkpoint in chosen:
-        sha1 = _sha1(checkpoint)
+        sha1 = checkpoint_sha1(checkpoint)
         row = rows.get(step)
         if row is not None and (row.get("checkpoint_sha1"), row.get("workers"), row.get("max_steps")) == (sha1, workers, max_steps):
             continue

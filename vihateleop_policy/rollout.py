@@ -216,7 +216,7 @@ def evaluate_episode(checkpoint: str, task: str, index: int, seed: int, max_step
                      inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> EpisodeResult:  # fmt: skip
     """One episode with a batch of one, the policy and env cached in this process: a Ray task's
     job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s."""
-    key = (str(checkpoint), _sha1(checkpoint), task, max_steps, inference_steps, action_steps, device)
+    key = (str(checkpoint), checkpoint_sha1(checkpoint), task, max_steps, inference_steps, action_steps, device)
     if key not in _worker_evaluators:
         _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, inference_steps=inference_steps,
                                                  action_steps=action_steps, device=device)  # fmt: skip
@@ -224,7 +224,8 @@ def evaluate_episode(checkpoint: str, task: str, index: int, seed: int, max_step
     return result
 
 
-def _sha1(checkpoint: str | Path) -> str:
+def checkpoint_sha1(checkpoint: str | Path) -> str:
+    """SHA-1 of a checkpoint's weights: what reports and caches key on."""
     import hashlib
 
     return hashlib.sha1((Path(checkpoint) / "model.safetensors").read_bytes()).hexdigest()
