@@ -30,11 +30,15 @@ MAX_RETRIES = 3
 """Reruns of a task whose worker died before it returned."""
 
 
-def check_backend(backend: str, address: str | None) -> None:
+def check_backend(backend: str, address: str | None, videos: int = 0) -> None:
+    """Refuse an unknown backend, an address without Ray, videos on Ray (rendering stays local),
+    and Ray when it is not installed."""
     if backend not in BACKENDS:
         raise ConfigError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if address is not None and backend != "ray":
         raise ConfigError("--address is for --backend ray")
+    if backend == "ray" and videos:
+        raise ConfigError("--videos renders on the local backend only; run the video episodes with --backend local")
     if backend == "ray":
         require("ray", "--backend ray")
 

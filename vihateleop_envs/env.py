@@ -125,7 +125,7 @@ class ViHaTeleopEnv(gym.Env):
         self.robots = [ArmHand.from_model(self.model, side) for side in self.scene_config.sides]
         self.n_substeps = self.scene_config.n_substeps
         self.control_dt_s = self.scene_config.control_dt_s
-        self.max_episode_steps = round(self.episode_s / self.control_dt_s)  # episode_steps() at this scene's rate
+        self.max_episode_steps = self.episode_steps()
 
         rows, cols = tactile_resolution
         self.tactile = TactileSensor(self.model, self.robots, TactileConfig(rows=rows, cols=cols))

@@ -211,9 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:
-        check_backend(args.backend, args.address)
-        if args.backend == "ray" and args.videos:
-            raise ValueError("--videos renders on the local backend only; evaluate the video episodes with --backend local")
+        check_backend(args.backend, args.address, args.videos)
         if args.policy:
             out = Path(args.out)
             if out.suffix != ".json" or out.is_dir():

@@ -206,17 +206,19 @@ class BatchEvaluator:
         return [self.finished[k] for k in range(n)], frames
 
     def close(self, terminate: bool = False) -> None:
-        self.envs.close(terminate=terminate) if terminate else self.envs.close()
+        self.envs.close(terminate=terminate)
 
 
 _worker_evaluators: dict[tuple, BatchEvaluator] = {}
 
 
-def evaluate_episode(checkpoint: str, task: str, index: int, seed: int, max_steps: int | None = None,
+def evaluate_episode(checkpoint: str, sha1: str, task: str, index: int, seed: int, max_steps: int | None = None,
                      inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> EpisodeResult:  # fmt: skip
     """One episode with a batch of one, the policy and env cached in this process: a Ray task's
-    job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s."""
-    key = (str(checkpoint), checkpoint_sha1(checkpoint), task, max_steps, inference_steps, action_steps, device)
+    job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s. `sha1`
+    (`checkpoint_sha1`, hashed once by the caller) keys the cache, so new weights at the same
+    path are loaded afresh."""
+    key = (str(checkpoint), sha1, task, max_steps, inference_steps, action_steps, device)
     if key not in _worker_evaluators:
         _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, inference_steps=inference_steps,
                                                  action_steps=action_steps, device=device)  # fmt: skip
@@ -260,10 +262,8 @@ def run_episodes(
 
     from vihateleop_envs.distributed import check_backend
 
-    check_backend(backend, address)
+    check_backend(backend, address, videos)
     if backend == "ray":
-        if videos:
-            raise ValueError("--videos renders on the local backend only; evaluate the video episodes with --backend local")
         return _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address)
     evaluator = BatchEvaluator(checkpoint, task, workers, render=bool(videos), max_steps=max_steps, inference_steps=inference_steps,
                                action_steps=action_steps, device=device)  # fmt: skip
@@ -306,7 +306,8 @@ def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, 
 
     from vihateleop_envs.distributed import run_tasks
 
-    jobs = [(str(checkpoint), task, i, seed + i, max_steps, inference_steps, action_steps, device) for i in range(episodes)]
+    sha1 = checkpoint_sha1(checkpoint)
+    jobs = [(str(checkpoint), sha1, task, i, seed + i, max_steps, inference_steps, action_steps, device) for i in range(episodes)]
     results: dict[int, EpisodeResult] = {}
     bar = tqdm(total=episodes, desc=f"eval {task} on Ray", unit="ep", disable=not progress)
     try:

@@ -296,9 +296,7 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
         raise ConfigError(f"unknown source {source!r}; available: {list(SOURCES)}")
     if episodes < 1 or workers < 1 or videos < 0:
         raise ConfigError("--episodes and --workers must be >= 1 and --videos >= 0")
-    check_backend(backend, address)
-    if backend == "ray" and videos:
-        raise ConfigError("--videos renders on the local backend only; record the video episodes with --backend local")
+    check_backend(backend, address, videos)
     config = {"task": task, "source": source, "seed": seed, "format": "vihateleop-raw-v1"}
     if source == "operator":
         haptics = True if haptics is None else bool(haptics)
