@@ -11,7 +11,7 @@ from scene_helpers import drive, env_pinch_grasp
 
 import vihateleop_envs
 from vihateleop_envs.errors import InvalidActionError
-from vihateleop_envs.tasks import bimanual_handover, cube_stack, egg_transfer, fruit_place, peg_in_hole
+from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
 
 TASKS = sorted(vihateleop_envs.TASKS)
 
@@ -186,6 +186,17 @@ def test_chip_in_container_succeeds():
     env.set_object_pose("chip", [*env.container_xy, 0.04], (0.7071, 0.7071, 0, 0))
     info = drive(env, env.home_targets(), env.home_targets(), 1.0)
     assert info["is_success"] and not info["broken"]
+
+
+def test_chip_lying_on_the_table_is_dropped_and_one_standing_in_its_stand_is_not():
+    env = make("ChipGrasp")
+    env.reset(seed=5)
+    info = drive(env, env.home_targets(), env.home_targets(), 0.5, stop_when_done=False)
+    assert info["failure"] is None, "the chip standing in its stand at the start is not a failure"
+    lying_flat = (0.7071, 0.7071, 0, 0)
+    env.set_object_pose("chip", [0.4, 0.2, chip_grasp.CHIP_HALF_M[1] + 1e-3], lying_flat)
+    info = drive(env, env.home_targets(), env.home_targets(), 0.5)
+    assert info["failure"] == "dropped" and not info["is_success"] and not info["broken"]
 
 
 @pytest.mark.slow

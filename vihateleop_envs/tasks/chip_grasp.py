@@ -18,6 +18,9 @@ STAND_BASE_M = 0.006
 CONTAINER_INNER_RADIUS_M = 0.04
 CONTAINER_HEIGHT_M = 0.08
 CONTAINER_WALL_M = 0.004
+DROPPED_BELOW_M = 0.015
+"""A chip whose centre is this low is lying on the table or nearly (upright it is at 31 mm): the
+LEAP fingertips cannot pick it up again."""
 
 
 class ChipGraspEnv(FragileObjectEnv):
@@ -49,8 +52,9 @@ class ChipGraspEnv(FragileObjectEnv):
 
     ## Episode End
     Success (terminates): chip centre inside the container (within its radius, below its rim),
-    not touched by the hand. Failure (terminates, `info["failure"] == "broken"`). Truncation at
-    30 s (600 steps). Info adds `finger_force_n`, `peak_finger_force_n`, `broken`.
+    not touched by the hand. Failure (terminates): `info["failure"] == "broken"`, or `"dropped"`
+    when the chip's centre is below 15 mm outside the container (it lies on the table, where it
+    cannot be picked up). Truncation at 30 s (600 steps). Info adds `finger_force_n`, `peak_finger_force_n`, `broken`.
 
     ## Arguments
     Those of `ViHaTeleopEnv`.
@@ -99,4 +103,6 @@ class ChipGraspEnv(FragileObjectEnv):
             "gentle": -float(self._finger_force.max()) / self.break_force_n,
             "success": 10.0 * success,
         }
-        return TaskStatus(success=success, failure="broken" if self.broken else None, reward_terms=terms, extra=self.fragile_info())
+        dropped = pos[2] < DROPPED_BELOW_M and not self.chip_in_container()
+        failure = "broken" if self.broken else "dropped" if dropped else None
+        return TaskStatus(success=success, failure=failure, reward_terms=terms, extra=self.fragile_info())
