@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from vihateleop_policy.evaluation import resolve
-from vihateleop_policy.rollout import PolicyRunner, run_episodes
+from vihateleop_policy.rollout import PolicyRunner, RolloutSettings, run_episodes
 
 
 def chunk_latency_ms(checkpoint: Path, task: str, steps: int, repeats: int = 50) -> float:
@@ -27,7 +27,7 @@ def chunk_latency_ms(checkpoint: Path, task: str, steps: int, repeats: int = 50)
 
     import vihateleop_envs
 
-    runner = PolicyRunner(checkpoint, 1, inference_steps=steps)
+    runner = PolicyRunner(checkpoint, 1, settings=RolloutSettings(inference_steps=steps))
     env = gym.make(vihateleop_envs.env_id(task), include_privileged_state=runner.policy.config.privileged_state)
     obs, _ = env.reset(seed=5000)
     batch = {k: np.asarray(v)[None] for k, v in obs.items()}
@@ -55,7 +55,8 @@ def main() -> int:
     for steps in args.steps:
         latency = chunk_latency_ms(checkpoint, task, steps)
         start = time.perf_counter()
-        results = run_episodes(checkpoint, task, args.episodes, seed=5000, workers=args.workers, progress=False, inference_steps=steps)
+        results = run_episodes(checkpoint, task, args.episodes, seed=5000, workers=args.workers, progress=False,
+                               settings=RolloutSettings(inference_steps=steps))  # fmt: skip
         minutes = (time.perf_counter() - start) / 60
         rows[steps] = {"chunk_ms": round(latency, 2), "episodes_per_min": round(args.episodes / minutes, 2),
                        "successes": sum(r.success for r in results), "episodes": args.episodes}  # fmt: skip

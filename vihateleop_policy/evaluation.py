@@ -15,6 +15,9 @@ the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<ru
 that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
 its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
 
+`--touch-off` evaluates a visual-tactile policy with its pads reading no deformation (the taxels
+keep their kinematic positions): the policy's own ablation of touch, reported with `touch_off`.
+
 `--backend ray [--address auto|HOST:PORT]` runs the episodes as Ray tasks across a cluster (or a
 private local instance with `--workers` CPUs), one episode per task with a batch of one: the
 outcomes equal the local backend's with `--workers 1` (`vihateleop_envs.distributed`).
@@ -40,7 +43,7 @@ from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
-from vihateleop_policy.rollout import EvaluationInterrupted, checkpoint_sha1, run_episodes, summarise, timestamp
+from vihateleop_policy.rollout import EvaluationInterrupted, RolloutSettings, checkpoint_sha1, run_episodes, summarise, timestamp
 
 
 def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -54,15 +57,19 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     return checkpoint, config
 
 
+BEFORE_TOUCH_OFF = {"touch_off": False}
+"""What a report written before the ablation existed evaluated."""
+
+
 def batch_size(workers: int, backend: str) -> int:
     """Envs per policy batch: `workers` locally, one per Ray task (it sets the float rounding)."""
     return 1 if backend == "ray" else workers
 
 
 def finished_report(path: Path, run: str | Path, task: str | None, episodes: int, seed: int, workers: int,
-                    inference_steps: int | None = None, action_steps: int | None = None, backend: str = "local") -> dict[str, Any] | None:  # fmt: skip
+                    settings: RolloutSettings = RolloutSettings(), backend: str = "local") -> dict[str, Any] | None:  # fmt: skip
     """The report at `path` if it evaluated `run`'s current final checkpoint on these seeds with the
-    same policy batch size (it changes float rounding, `rollout.py`) and DDIM steps, else None."""
+    same policy batch size (it changes float rounding, `rollout.py`) and `RolloutSettings`, else None."""
     if not path.is_file():
         return None
     try:
@@ -73,13 +80,12 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
             and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
             and report.get("batch_size", report.get("workers")) == batch_size(workers, backend)
-            and report.get("inference_steps") == inference_steps
-            and report.get("action_steps") == action_steps)  # fmt: skip
+            and all(report.get(key, BEFORE_TOUCH_OFF.get(key)) == value for key, value in settings.as_report().items()))  # fmt: skip
     return report if same else None
 
 
 def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0,
-                  unknown_demo_seeds: bool = False) -> str:  # fmt: skip
+                  unknown_demo_seeds: bool = False, touch_off: bool = False) -> str:  # fmt: skip
     """Everything about an evaluation that can be wrong, checked before the first rollout; returns the task."""
     import vihateleop_envs
     from vihateleop_envs.tasks import task_class
@@ -98,6 +104,8 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
     env_dim = 46 if task_class(task).bimanual else 23
     if action_dim != env_dim:
         raise ValueError(f"{run} acts on {action_dim} joints, {task} has {env_dim}; it cannot be evaluated there")
+    if touch_off and policy_config.get("modality") != "visual_tactile":
+        raise ValueError(f"--touch-off ablates a visual-tactile policy's touch; {run} is {policy_config.get('modality')} (it has none)")
     if trained_on and trained_on != task:
         print(f"evaluate.py: note: {run} was trained on {trained_on}, evaluating it on {task}", file=sys.stderr)
     if config.get("demo_seeds") is None and not unknown_demo_seeds:
@@ -111,13 +119,13 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
 
 
 def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int, video_dir: Path | None,
-             inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu", backend: str = "local",
+             settings: RolloutSettings = RolloutSettings(), device: str = "cpu", backend: str = "local",
              address: str | None = None) -> dict[str, Any]:  # fmt: skip
     checkpoint, config = resolve(run)
     task = check_request(run, task, episodes, seed, workers, videos, unknown_demo_seeds=True)  # main() decided about unknown seeds
     started = time.perf_counter()
-    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, inference_steps=inference_steps,
-                           action_steps=action_steps, device=device, backend=backend, address=address)  # fmt: skip
+    results = run_episodes(checkpoint, task, episodes, seed, workers, videos, video_dir, settings=settings, device=device,
+                           backend=backend, address=address)  # fmt: skip
     return {
         "run": str(run),
         "checkpoint": str(checkpoint),
@@ -132,13 +140,16 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
         "workers": workers,
         "backend": backend,
         "batch_size": batch_size(workers, backend),
-        "inference_steps": inference_steps,
-        "action_steps": action_steps,
+        **settings.as_report(),
         "device": resolve_device(device),
         "machine": machine(),
         "created_utc": timestamp(),
         "command": " ".join(sys.argv),
     }
+
+
+def rollout_settings(args: argparse.Namespace) -> RolloutSettings:
+    return RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off)
 
 
 def _writable(folder: Path) -> None:
@@ -152,13 +163,13 @@ def _writable(folder: Path) -> None:
 def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
-    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, args.inference_steps,
-                               args.action_steps, args.backend)  # fmt: skip
+    settings = rollout_settings(args)
+    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, settings, args.backend)
     if previous is not None:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
     report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
-                      args.inference_steps, args.action_steps, args.device, args.backend, args.address)  # fmt: skip
+                      settings, args.device, args.backend, args.address)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -205,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
+    parser.add_argument("--touch-off", action="store_true",
+                        help="ablation: a visual-tactile policy's pads read no deformation at test time (its own ablation of touch)")
     parser.add_argument("--device", default="auto", help="where the policy runs: auto (a GPU if present; default), cpu, cuda, cuda:N")
     parser.add_argument("--unknown-demo-seeds", action="store_true",
                         help="evaluate a run whose demonstration seeds are unknown (the overlap check is then skipped)")
@@ -212,15 +225,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         check_backend(args.backend, args.address, args.videos)
+        if args.touch_off and args.compare:
+            raise ValueError("--touch-off evaluates one visual-tactile policy without touch; use it with --policy")
         if args.policy:
             out = Path(args.out)
             if out.suffix != ".json" or out.is_dir():
                 raise ValueError(f"--out must be a .json file for --policy, got {out}")
-            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
+            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds,
+                          args.touch_off)  # fmt: skip
             _writable(out.parent)
             report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
-                              out.with_suffix("") / "videos" if args.videos else None, args.inference_steps,
-                              args.action_steps, args.device, args.backend, args.address)  # fmt: skip
+                              out.with_suffix("") / "videos" if args.videos else None, rollout_settings(args),
+                              args.device, args.backend, args.address)  # fmt: skip
             write_json(out, report)
             print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
             return 0

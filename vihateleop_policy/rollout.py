@@ -62,16 +62,34 @@ class EpisodeResult(EpisodeOutcome):
         return {"index": row.pop("index"), "seed": row.pop("seed")} | row
 
 
-class PolicyRunner:
-    """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations.
+@dataclass(frozen=True)
+class RolloutSettings:
+    """How a checkpoint acts at rollout where that may differ from how it was trained.
 
-    `inference_steps` overrides the checkpoint's DDIM steps (the noise schedule it was trained
-    with stays; DDIM can skip through it with any number of steps); `action_steps` how many
-    actions of each sampled chunk are executed before the next is sampled (1 .. horizon -
-    n_obs_steps + 1; fewer react sooner, at more inference per second)."""
+    inference_steps: DDIM steps per chunk (None: the checkpoint's own; the noise schedule it was
+        trained with stays, DDIM can skip through it with any number of steps).
+    action_steps: actions of each sampled chunk executed before the next is sampled (None: the
+        checkpoint's `n_action_steps`; 1 .. horizon - n_obs_steps + 1; fewer react sooner, at
+        more inference per second).
+    touch_off: the tactile pads read no deformation (the taxels keep their positions, which the
+        hand's kinematics give anyway): a visual-tactile policy's own ablation of touch.
+    """
+
+    inference_steps: int | None = None
+    action_steps: int | None = None
+    touch_off: bool = False
+
+    def as_report(self) -> dict[str, Any]:
+        """The report fields that name these settings (`evaluation.finished_report` compares them)."""
+        return {"inference_steps": self.inference_steps, "action_steps": self.action_steps, "touch_off": self.touch_off}
+
+
+class PolicyRunner:
+    """A checkpoint (`save_pretrained` folder) with its processors, acting on batched env observations
+    under `settings` (`RolloutSettings`)."""
 
     def __init__(self, checkpoint: str | Path, batch_size: int, device: str = "cpu", freeze: bool = True,
-                 inference_steps: int | None = None, action_steps: int | None = None):  # fmt: skip
+                 settings: RolloutSettings = RolloutSettings()):  # fmt: skip
         import vihateleop_policy  # noqa: F401  (registers the policy type and its processor step)
         from lerobot.policies.factory import make_pre_post_processors
 
@@ -81,21 +99,23 @@ class PolicyRunner:
         if not (self.checkpoint / "model.safetensors").is_file():
             raise FileNotFoundError(f"{self.checkpoint} is not a policy checkpoint (no model.safetensors)")
         self.policy = ViTacDiffusionPolicy.from_pretrained(self.checkpoint)
-        if inference_steps is not None:
-            if not 1 <= inference_steps <= self.policy.config.num_train_timesteps:
-                raise ValueError(f"inference_steps must lie in [1, {self.policy.config.num_train_timesteps}], got {inference_steps}")
-            self.policy.config.num_inference_steps = int(inference_steps)
-        if action_steps is not None:
-            c = self.policy.config
-            if not 1 <= action_steps <= c.horizon - c.n_obs_steps + 1:
-                raise ValueError(f"action_steps must lie in [1, {c.horizon - c.n_obs_steps + 1}] for this policy, got {action_steps}")
-            c.n_action_steps = int(action_steps)
+        self.settings = settings
+        c = self.policy.config
+        if settings.inference_steps is not None:
+            if not 1 <= settings.inference_steps <= c.num_train_timesteps:
+                raise ValueError(f"inference_steps must lie in [1, {c.num_train_timesteps}], got {settings.inference_steps}")
+            c.num_inference_steps = int(settings.inference_steps)
+        if settings.action_steps is not None:
+            if not 1 <= settings.action_steps <= c.horizon - c.n_obs_steps + 1:
+                raise ValueError(f"action_steps must lie in [1, {c.horizon - c.n_obs_steps + 1}] for this policy, got {settings.action_steps}")
+            c.n_action_steps = int(settings.action_steps)
             self.policy.reset()
-        self.policy.config.device = device
+        if settings.touch_off and "observation.tactile_points" not in self.policy.observation_keys:
+            raise ValueError(f"touch_off ablates a visual-tactile policy's touch; {self.checkpoint} is {c.modality} (it has none)")
+        c.device = device
         self.policy.to(device)
         self.pre, self.post = make_pre_post_processors(
-            self.policy.config, pretrained_path=str(self.checkpoint),
-            preprocessor_overrides={"device_processor": {"device": device}},
+            c, pretrained_path=str(self.checkpoint), preprocessor_overrides={"device_processor": {"device": device}},
         )  # fmt: skip
         if freeze:
             self.policy.model.freeze_for_inference(batch_size)
@@ -114,6 +134,10 @@ class PolicyRunner:
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Batched env observations (W, ...) -> joint targets (W, A) float32."""
         batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
+        if self.settings.touch_off:  # a copy: as_tensor shares the env's observation arrays
+            taxels = batch["observation.tactile_points"].clone()
+            taxels[..., 3] = 0.0
+            batch["observation.tactile_points"] = taxels
         noise = None
         if not self.policy._queues["action"]:  # a new chunk will be sampled
             shape = (self.policy.config.horizon, self.policy.config.output_features["action"].shape[0])
@@ -140,12 +164,12 @@ def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
 class BatchEvaluator:
     """A policy and `workers` envs of one task, evaluating episodes in lock-step batches.
 
-    `inference_steps`, `action_steps`: `PolicyRunner`; `max_steps` shortens the task's time limit
-    (quick checks; reports use the task's own); `render`: keep envs that can render video frames.
+    `settings`: `RolloutSettings`; `max_steps` shortens the task's time limit (quick checks;
+    reports use the task's own); `render`: keep envs that can render video frames.
     """
 
     def __init__(self, checkpoint: str | Path, task: str, workers: int = 1, render: bool = False, max_steps: int | None = None,
-                 inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu"):  # fmt: skip
+                 settings: RolloutSettings = RolloutSettings(), device: str = "cpu"):  # fmt: skip
         import gymnasium as gym
         from gymnasium.vector import AutoresetMode
 
@@ -154,8 +178,7 @@ class BatchEvaluator:
 
         torch.set_num_threads(1)
         self.workers = workers
-        self.runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), inference_steps=inference_steps,
-                                   action_steps=action_steps)  # fmt: skip
+        self.runner = PolicyRunner(checkpoint, workers, device=resolve_device(device), settings=settings)
         env_kwargs: dict[str, Any] = {"render_mode": "rgb_array", "render_size": (240, 320)} if render else {}
         if max_steps is not None:
             env_kwargs["max_episode_steps"] = max_steps
@@ -213,15 +236,14 @@ _worker_evaluators: dict[tuple, BatchEvaluator] = {}
 
 
 def evaluate_episode(checkpoint: str, sha1: str, task: str, index: int, seed: int, max_steps: int | None = None,
-                     inference_steps: int | None = None, action_steps: int | None = None, device: str = "cpu") -> EpisodeResult:  # fmt: skip
+                     settings: RolloutSettings = RolloutSettings(), device: str = "cpu") -> EpisodeResult:  # fmt: skip
     """One episode with a batch of one, the policy and env cached in this process: a Ray task's
     job (`run_episodes(backend="ray")`). Its outcome equals `run_episodes(workers=1)`'s. `sha1`
     (`checkpoint_sha1`, hashed once by the caller) keys the cache, so new weights at the same
     path are loaded afresh."""
-    key = (str(checkpoint), sha1, task, max_steps, inference_steps, action_steps, device)
+    key = (str(checkpoint), sha1, task, max_steps, settings, device)
     if key not in _worker_evaluators:
-        _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, inference_steps=inference_steps,
-                                                 action_steps=action_steps, device=device)  # fmt: skip
+        _worker_evaluators[key] = BatchEvaluator(checkpoint, task, 1, max_steps=max_steps, settings=settings, device=device)
     [result], _ = _worker_evaluators[key].run_batch([index], [seed])
     return result
 
@@ -243,8 +265,7 @@ def run_episodes(
     video_dir: str | Path | None = None,
     progress: bool = True,
     max_steps: int | None = None,
-    inference_steps: int | None = None,
-    action_steps: int | None = None,
+    settings: RolloutSettings = RolloutSettings(),
     device: str = "cpu",
     backend: str = "local",
     address: str | None = None,
@@ -252,8 +273,8 @@ def run_episodes(
     """Evaluate a checkpoint on `episodes` episodes of `task` with seeds seed .. seed + episodes - 1.
 
     `max_steps` shortens the task's time limit (for quick checks; reports use the task's own);
-    `inference_steps` and `action_steps` override the checkpoint's DDIM steps and executed
-    actions per chunk (`PolicyRunner`); `device` is where the policy runs ("auto": a GPU if any).
+    `settings` (`RolloutSettings`) override the checkpoint's DDIM steps and executed actions per
+    chunk, or switch its touch off; `device` is where the policy runs ("auto": a GPU if any).
     `backend="ray"` runs each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance) with a batch of one, so
     its outcomes equal the local backend's with `workers=1`; it renders no videos.
@@ -264,9 +285,8 @@ def run_episodes(
 
     check_backend(backend, address, videos)
     if backend == "ray":
-        return _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address)
-    evaluator = BatchEvaluator(checkpoint, task, workers, render=bool(videos), max_steps=max_steps, inference_steps=inference_steps,
-                               action_steps=action_steps, device=device)  # fmt: skip
+        return _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, settings, device, address)
+    evaluator = BatchEvaluator(checkpoint, task, workers, render=bool(videos), max_steps=max_steps, settings=settings, device=device)
     results: list[EpisodeResult] = []
     # Steps, not episodes: a failing episode runs for minutes.
     bar = tqdm(total=episodes * evaluator.limit, desc=f"eval {task} ({evaluator.runner.modality})", unit="step", disable=not progress)
@@ -301,13 +321,13 @@ def _write_clips(video_dir: Path, clips: dict[int, list[np.ndarray]], seed: int)
         imageio.mimwrite(video_dir / f"episode_{index:04d}_seed{seed + index}.mp4", clip, fps=10, macro_block_size=8)
 
 
-def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, inference_steps, action_steps, device, address):
+def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, settings, device, address):
     from tqdm import tqdm
 
     from vihateleop_envs.distributed import run_tasks
 
     sha1 = checkpoint_sha1(checkpoint)
-    jobs = [(str(checkpoint), sha1, task, i, seed + i, max_steps, inference_steps, action_steps, device) for i in range(episodes)]
+    jobs = [(str(checkpoint), sha1, task, i, seed + i, max_steps, settings, device) for i in range(episodes)]
     results: dict[int, EpisodeResult] = {}
     bar = tqdm(total=episodes, desc=f"eval {task} on Ray", unit="ep", disable=not progress)
     try:

@@ -60,9 +60,9 @@ def test_rollouts_are_reproducible_and_the_summary_follows_the_records(runs):
 
 
 def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
-    from vihateleop_policy.rollout import PolicyRunner
+    from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
 
-    runner = PolicyRunner(runs["vision"] / "final", 1, inference_steps=2, action_steps=2)
+    runner = PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(inference_steps=2, action_steps=2))
     assert runner.policy.config.num_inference_steps == 2 and runner.policy._queues["action"].maxlen == 2
     with gym.make(vihateleop_envs.env_id("ChipGrasp")) as env:
         obs, _ = env.reset(seed=1000)
@@ -74,9 +74,35 @@ def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
             runner.act(batch)
     assert sampled == 3  # a new chunk every second step
     with pytest.raises(ValueError, match="action_steps must lie in"):
-        PolicyRunner(runs["vision"] / "final", 1, action_steps=99)
+        PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(action_steps=99))
     with pytest.raises(ValueError, match="inference_steps must lie in"):
-        PolicyRunner(runs["vision"] / "final", 1, inference_steps=0)
+        PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(inference_steps=0))
+
+
+def test_touch_off_is_the_policy_fed_taxels_without_deformation(runs):
+    """The ablation equals the policy acting on the same observation with every deformation zeroed
+    by hand, differs from it acting with touch, and leaves the env's observation untouched."""
+    from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
+
+    with gym.make(vihateleop_envs.env_id("ChipGrasp")) as env:
+        obs, _ = env.reset(seed=1000)
+    batch = {k: np.asarray(v)[None].copy() for k, v in obs.items()}
+    batch["tactile_points"][0, :40, 3] = 1.5  # a 1.5 mm press on the first pad's first rows
+    numb = {**batch, "tactile_points": batch["tactile_points"].copy()}
+    numb["tactile_points"][..., 3] = 0.0
+
+    def first_action(settings, observation):
+        runner = PolicyRunner(runs["visual_tactile"] / "final", 1, settings=settings)
+        runner.reset([1000])
+        return runner.act(observation)
+
+    before = batch["tactile_points"].copy()
+    ablated = first_action(RolloutSettings(touch_off=True), batch)
+    np.testing.assert_array_equal(batch["tactile_points"], before)
+    np.testing.assert_array_equal(ablated, first_action(RolloutSettings(), numb))
+    assert np.abs(ablated - first_action(RolloutSettings(), batch)).max() > 1e-6
+    with pytest.raises(ValueError, match="touch_off ablates a visual-tactile policy"):
+        PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(touch_off=True))
 
 
 @pytest.mark.slow
@@ -167,10 +193,13 @@ def test_bad_requests_are_refused_before_the_first_rollout(runs, tmp_path, capsy
         ("--out", str(tmp_path / "r.json"), "--task", "NoSuch"): "unknown task 'NoSuch'",
         ("--out", str(tmp_path / "r.json"), "--task", "BimanualHandover"): "acts on 23 joints, BimanualHandover has 46",
         ("--out", "/proc/no/such/r.json"): "cannot write",
+        ("--out", str(tmp_path / "r.json"), "--touch-off"): "--touch-off ablates a visual-tactile policy's touch",
     }
     for extra, message in cases.items():
         assert evaluate_cli.main(["--policy", policy, "--seed", "1000", *extra]) == 2, extra
         assert message in capsys.readouterr().err, extra
+    assert evaluate_cli.main(["--compare", policy, str(runs["visual_tactile"]), "--touch-off", "--out", str(tmp_path / "c")]) == 2
+    assert "use it with --policy" in capsys.readouterr().err
     assert not calls and not list(tmp_path.iterdir())
     # demonstration seeds lost (a dataset edited by another tool): refused unless asked for
     import shutil

@@ -1,0 +1,62 @@
+"""Paired outcome tables and force distributions over a comparison folder's reports."""
+
+import json
+
+import pytest
+
+from vihateleop_policy import outcomes
+
+
+def report(run: str, rows: list[tuple[bool, str | None, float]], touch_off: bool = False) -> dict:
+    """A report in evaluate.py's layout: one (success, failure, peak finger force) per episode seed 1000.."""
+    episodes = [{"index": i, "seed": 1000 + i, "success": ok, "failure": failure, "peak_finger_force_n": force,
+                 "peak_contact_force_n": 2 * force} for i, (ok, failure, force) in enumerate(rows)]  # fmt: skip
+    return {"run": run, "task": "ChipGrasp", "seeds": [1000, 1000 + len(rows) - 1], "touch_off": touch_off,
+            "episodes_detail": episodes}  # fmt: skip
+
+
+@pytest.fixture
+def folder(tmp_path):
+    ok, broken, dropped, late = (True, None, 0.8), (False, "broken", 1.5), (False, "dropped", 0.4), (False, "time_limit", 0.2)
+    reports = {
+        "vision_s0": report("p/vision_s0", [broken, broken, ok, late]),
+        "visual_tactile_s0": report("p/visual_tactile_s0", [ok, ok, ok, dropped]),
+        "vision_s1": report("p/vision_s1", [ok, broken, dropped, ok]),
+        "visual_tactile_s1": report("p/visual_tactile_s1", [ok, ok, ok, broken]),
+    }
+    for name, payload in reports.items():
+        (tmp_path / f"{name}.json").write_text(json.dumps(payload))
+    (tmp_path / "comparison.json").write_text(json.dumps({
+        "labels": ["Vision", "Visual-Tactile"],
+        "runs": [["p/vision_s0", "p/vision_s1"], ["p/visual_tactile_s0", "p/visual_tactile_s1"]],
+    }))  # fmt: skip
+    (tmp_path / "ablation.json").write_text(json.dumps(report("p/visual_tactile_s0", [broken, ok, late, late], touch_off=True)))
+    return tmp_path
+
+
+def test_crosstab_pairs_episodes_by_seed_and_pools_over_training_seeds(folder):
+    result = outcomes.analyse(folder, [folder / "ablation.json"])
+    pooled = outcomes._table(result["pooled"])
+    assert pooled[("broken", "success")] == 3 and pooled[("success", "success")] == 2
+    assert pooled[("time_limit", "dropped")] == 1 and pooled[("dropped", "success")] == 1 and pooled[("success", "broken")] == 1
+    assert sum(pooled.values()) == 8
+    assert result["counts"]["vision_s0"] == {"broken": 2, "success": 1, "time_limit": 1}
+    assert result["counts"]["visual_tactile_s0 (touch off)"] == {"broken": 1, "success": 1, "time_limit": 2}
+    assert result["peak_force_n"]["vision_s1"] == [0.8, 1.5, 0.4, 0.8]
+
+
+def test_a_report_on_other_seeds_cannot_be_paired(folder):
+    shifted = report("p/visual_tactile_s0", [(True, None, 0.5)] * 4)
+    for e in shifted["episodes_detail"]:
+        e["seed"] += 100
+    with pytest.raises(ValueError, match="different episode seeds"):
+        outcomes.crosstab(json.loads((folder / "vision_s0.json").read_text()), shifted)
+
+
+def test_cli_writes_the_tables_and_the_force_plot(folder, capsys):
+    assert outcomes.main([str(folder), "--extra", str(folder / "ablation.json")]) == 0
+    table = (folder / "outcomes.md").read_text()
+    assert "| broken | 3 | 0 | 0 | 3 |" in table  # pooled: three episodes vision breaks, visual-tactile completes
+    assert (folder / "forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((folder / "outcomes.json").read_text())["task"] == "ChipGrasp"
+    assert outcomes.main([str(folder / "nothing")]) == 2 and "holds no comparison.json" in capsys.readouterr().err

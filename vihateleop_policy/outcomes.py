@@ -1,0 +1,175 @@
+"""Where two policies' episodes part ways: paired outcome tables and peak-force distributions.
+
+    python -m vihateleop_policy.outcomes results/benchmark/ChipGrasp_operator \\
+        [--extra results/benchmark/ChipGrasp_operator/ablation/visual_tactile_s0_touch_off.json]
+
+Reads the comparison `evaluate.py --compare` wrote in that folder (`comparison.json` and one
+report per run, `<run name>.json`). Every episode's outcome is `success` or its failure reason
+(`broken`, `dropped`, `time_limit`, ...). Episodes pair up by seed within a training seed (run i
+of the first side with run i of the second), as in McNemar's test. Writes, into the folder:
+
+- `outcomes.md` / `outcomes.json`: per training seed and pooled, the cross-table of first-side
+  outcome x second-side outcome (e.g. how many episodes visual-tactile completes that vision
+  breaks), and each run's outcome counts;
+- `forces.png`: per run, the distribution of each episode's peak single-finger force on the
+  fragile object (`peak_finger_force_n`; the largest pad force where the task has no fragile
+  object), with the task's break force drawn where it has one.
+
+`--extra REPORT` adds more reports of the same task and seeds (for example a touch-off ablation,
+`evaluate.py --policy ... --touch-off`) to the counts and the force plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from vihateleop_envs.files import save_figure_atomic, write_text_atomic
+
+SUCCESS = "success"
+
+
+def outcome(episode: dict[str, Any]) -> str:
+    """`success` or the episode's failure reason."""
+    return SUCCESS if episode["success"] else str(episode.get("failure") or "unknown")
+
+
+def peak_force_n(episode: dict[str, Any]) -> float:
+    """The episode's peak single-finger force on the fragile object, else its largest pad force."""
+    finger = episode.get("peak_finger_force_n")
+    return float(finger if finger is not None else episode["peak_contact_force_n"])
+
+
+def crosstab(first: dict[str, Any], second: dict[str, Any]) -> Counter[tuple[str, str]]:
+    """(first outcome, second outcome) -> episodes, pairing the two reports' episodes by seed."""
+    a = {e["seed"]: outcome(e) for e in first["episodes_detail"]}
+    b = {e["seed"]: outcome(e) for e in second["episodes_detail"]}
+    if set(a) != set(b):
+        raise ValueError(f"{first['run']} and {second['run']} were evaluated on different episode seeds; they cannot be paired")
+    return Counter((a[seed], b[seed]) for seed in a)
+
+
+def _order(outcomes: set[str]) -> list[str]:
+    return [SUCCESS] * (SUCCESS in outcomes) + sorted(outcomes - {SUCCESS})
+
+
+def markdown_crosstab(table: Counter[tuple[str, str]], labels: tuple[str, str]) -> str:
+    rows = _order({a for a, _ in table})
+    columns = _order({b for _, b in table})
+    lines = [f"| {labels[0]} \\ {labels[1]} | " + " | ".join(columns) + " | total |", "|" + " --- |" * (len(columns) + 2)]
+    for row in rows:
+        counts = [table.get((row, column), 0) for column in columns]
+        lines.append(f"| {row} | " + " | ".join(map(str, counts)) + f" | {sum(counts)} |")
+    totals = [sum(table.get((row, column), 0) for row in rows) for column in columns]
+    lines.append("| total | " + " | ".join(map(str, totals)) + f" | {sum(totals)} |")
+    return "\n".join(lines)
+
+
+def load_comparison(folder: Path) -> tuple[list[str], list[list[dict[str, Any]]]]:
+    """(side labels, reports per side) of the comparison in `folder`."""
+    path = folder / "comparison.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{folder} holds no comparison.json; run evaluate.py --compare ... --out {folder} first")
+    comparison = json.loads(path.read_text())
+    sides = [[json.loads((folder / f"{Path(run).name}.json").read_text()) for run in side] for side in comparison["runs"]]
+    return comparison["labels"], sides
+
+
+def analyse(folder: Path, extra: list[Path] = ()) -> dict[str, Any]:
+    labels, (first, second) = load_comparison(folder)
+    extras = [json.loads(Path(p).read_text()) for p in extra]
+    for report in extras:
+        if report["task"] != first[0]["task"] or report["seeds"] != first[0]["seeds"]:
+            raise ValueError(f"{report['run']} is not an evaluation of {first[0]['task']} on seeds {first[0]['seeds']}")
+    pairs = [crosstab(a, b) for a, b in zip(first, second)]
+    pooled = sum(pairs, Counter())
+    return {
+        "task": first[0]["task"],
+        "labels": labels,
+        "per_seed": [{"runs": [a["run"], b["run"]], "table": _rows(t)} for a, b, t in zip(first, second, pairs)],
+        "pooled": _rows(pooled),
+        "counts": {_name(r): dict(Counter(outcome(e) for e in r["episodes_detail"])) for r in first + second + extras},
+        "peak_force_n": {_name(r): [peak_force_n(e) for e in r["episodes_detail"]] for r in first + second + extras},
+    }
+
+
+def _name(report: dict[str, Any]) -> str:
+    name = Path(report["run"]).name
+    return f"{name} (touch off)" if report.get("touch_off") else name
+
+
+def _rows(table: Counter[tuple[str, str]]) -> list[dict[str, Any]]:
+    return [{"first": a, "second": b, "episodes": n} for (a, b), n in sorted(table.items())]
+
+
+def _table(rows: list[dict[str, Any]]) -> Counter[tuple[str, str]]:
+    return Counter({(r["first"], r["second"]): r["episodes"] for r in rows})
+
+
+def markdown(result: dict[str, Any]) -> str:
+    labels = tuple(result["labels"])
+    parts = [f"# {result['task']}: paired episode outcomes, {labels[0]} x {labels[1]}", "",
+             "Rows: the first side's outcome; columns: the second side's, on the same episode seed.", "",
+             "## Pooled over training seeds", "", markdown_crosstab(_table(result["pooled"]), labels), ""]  # fmt: skip
+    for entry in result["per_seed"]:
+        names = " vs ".join(Path(run).name for run in entry["runs"])
+        parts += [f"## {names}", "", markdown_crosstab(_table(entry["table"]), labels), ""]
+    parts += ["## Outcome counts per run", "", "| run | " + " | ".join(_order(_all_outcomes(result))) + " |",
+              "|" + " --- |" * (len(_all_outcomes(result)) + 1)]  # fmt: skip
+    for name, counts in result["counts"].items():
+        parts.append(f"| {name} | " + " | ".join(str(counts.get(o, 0)) for o in _order(_all_outcomes(result))) + " |")
+    return "\n".join(parts) + "\n"
+
+
+def _all_outcomes(result: dict[str, Any]) -> set[str]:
+    return {o for counts in result["counts"].values() for o in counts}
+
+
+def force_plot(path: Path, result: dict[str, Any], break_force_n: float | None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(result["peak_force_n"])
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(names)), 4.0))
+    ax.boxplot([result["peak_force_n"][n] for n in names], showfliers=True)
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right")
+    if break_force_n is not None:
+        ax.axhline(break_force_n, color="tab:red", linestyle="--", label=f"break force {break_force_n:g} N")
+        ax.legend(loc="upper right")
+    ax.set_ylabel("peak single-finger force (N)" if break_force_n is not None else "peak pad force (N)")
+    ax.set_title(f"{result['task']}: peak force per episode")
+    fig.tight_layout()
+    save_figure_atomic(fig, path)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vihateleop_policy.outcomes", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("folder", type=Path, help="a folder evaluate.py --compare wrote")
+    parser.add_argument("--extra", type=Path, action="append", default=[], help="another report of the same task and seeds")
+    args = parser.parse_args(argv)
+    try:
+        result = analyse(args.folder, args.extra)
+    except (FileNotFoundError, ValueError, KeyError) as err:
+        print(f"outcomes: {err}", file=sys.stderr)
+        return 2
+    from vihateleop_envs.tasks import task_class
+
+    write_text_atomic(args.folder / "outcomes.json", json.dumps(result, indent=2))
+    write_text_atomic(args.folder / "outcomes.md", markdown(result))
+    force_plot(args.folder / "forces.png", result, getattr(task_class(result["task"]), "break_force_n", None))
+    print(markdown(result))
+    print(f"wrote {args.folder}/ (outcomes.md, outcomes.json, forces.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
