@@ -107,7 +107,8 @@ class PolicyRunner:
             c.num_inference_steps = int(settings.inference_steps)
         if settings.action_steps is not None:
             if not 1 <= settings.action_steps <= c.horizon - c.n_obs_steps + 1:
-                raise ValueError(f"action_steps must lie in [1, {c.horizon - c.n_obs_steps + 1}] for this policy, got {settings.action_steps}")
+                raise ValueError(f"action_steps must lie in [1, {c.horizon - c.n_obs_steps + 1}] for this policy, "
+                                 f"got {settings.action_steps}")  # fmt: skip
             c.n_action_steps = int(settings.action_steps)
             self.policy.reset()
         if settings.touch_off and "observation.tactile_points" not in self.policy.observation_keys:

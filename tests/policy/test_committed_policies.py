@@ -32,6 +32,7 @@ def test_the_first_committed_policy_replays_its_first_reported_episode():
     report = json.loads((policy.parents[1] / f"{policy.name}.json").read_text())
     first = report["episodes_detail"][0]
     [again] = run_episodes(policy, report["task"], 1, first["seed"], workers=report["workers"], progress=False,
-                           settings=RolloutSettings(report.get("inference_steps"), report.get("action_steps"), report.get("touch_off", False)))  # fmt: skip
+                           settings=RolloutSettings(report.get("inference_steps"), report.get("action_steps"),
+                                                    report.get("touch_off", False)))  # fmt: skip
     n_steps = first.get("n_steps", first.get("length"))  # reports written before December 2026 call it "length"
     assert (again.success, again.n_steps, again.progress) == (first["success"], n_steps, first["progress"])
