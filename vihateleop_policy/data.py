@@ -96,7 +96,7 @@ class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, root: str | Path, spec: WindowSpec, episodes: Sequence[int] | None = None, action_lowpass_hz: float | None = None):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        from vihateleop_envs.demos.convert import local_file_problems
+        from vihateleop_envs.demos.dataset_check import local_file_problems
 
         self.root = Path(root)
         self.spec = spec

@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from vihateleop_policy import evaluation as evaluate_cli
     from vihateleop_envs.demos.collect import collect
-    from vihateleop_envs.demos.convert import convert, dataset_provenance
+    from vihateleop_envs.demos.convert import convert
+    from vihateleop_envs.demos.dataset_check import dataset_provenance
     from vihateleop_envs.demos.format import episode_path
     from vihateleop_policy.training import Trainer, TrainConfig, TrainingError, load_run_config
 

@@ -87,7 +87,7 @@ def _dataset_meta(dataset_root: str | Path):
     what is missing or unreadable (never a fall-back to the Hub)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
-    from vihateleop_envs.demos.convert import dataset_provenance, local_file_problems
+    from vihateleop_envs.demos.dataset_check import dataset_provenance, local_file_problems
 
     problems = local_file_problems(dataset_root)
     if problems:
@@ -136,7 +136,7 @@ class Trainer:
         self.step = 0
         self.history: list[dict[str, float]] = []
         self.validation: list[dict[str, float]] = []
-        from vihateleop_envs.demos.convert import dataset_fingerprint
+        from vihateleop_envs.demos.dataset_check import dataset_fingerprint
 
         self.run_config = {
             "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),

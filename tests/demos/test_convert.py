@@ -10,7 +10,8 @@ import torch
 
 from vihateleop_envs.demos import convert as convert_mod
 from vihateleop_envs.demos.collect import collect
-from vihateleop_envs.demos.convert import ConversionError, check, convert
+from vihateleop_envs.demos.convert import ConversionError, convert
+from vihateleop_envs.demos.dataset_check import check
 from vihateleop_envs.demos.format import episode_path, list_episodes, read_episode, write_episode
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, lowpass_actions
 
@@ -257,7 +258,7 @@ def test_damaged_or_missing_dataset_files_are_named_and_the_hub_is_never_asked(d
 
 
 def test_the_dataset_records_the_control_period_and_crop_box_and_refuses_mixed_rates(raw, dataset, tmp_path):
-    from vihateleop_envs.demos.convert import dataset_provenance
+    from vihateleop_envs.demos.dataset_check import dataset_provenance
     from vihateleop_envs.tasks.chip_grasp import ChipGraspEnv
 
     record = dataset_provenance(dataset)

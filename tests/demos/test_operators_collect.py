@@ -125,7 +125,8 @@ def test_haptics_on_the_operator_feels_contact_off_it_sees_it(tmp_path, capped):
 def test_operator_demos_convert_to_a_lerobot_dataset_with_their_inputs(tmp_path, capped):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from vihateleop_envs.demos.convert import check, convert
+    from vihateleop_envs.demos.convert import convert
+    from vihateleop_envs.demos.dataset_check import check
 
     collect("EggTransfer", 2, tmp_path / "raw", source="operator", progress=False)
     convert(tmp_path / "raw", tmp_path / "data", progress=False)

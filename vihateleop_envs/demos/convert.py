@@ -42,11 +42,12 @@ from typing import Any
 
 import numpy as np
 
+from vihateleop_envs.demos.dataset_check import PROVENANCE_FILE, check, dataset_provenance
 from vihateleop_envs.demos.format import CorruptEpisodeError, Episode, list_episodes, read_episode
 from vihateleop_envs.errors import MissingExtraError, ViHaTeleopError
 from vihateleop_envs.extras import require
 from vihateleop_envs.files import UnsafeOutputError, check_output
-from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS, SceneConfig
+from vihateleop_envs.scene import ARM_JOINTS, HAND_JOINTS
 from vihateleop_envs.tasks import task_class
 
 logger = logging.getLogger("vihateleop.convert")
@@ -181,9 +182,6 @@ def convert(
 ) -> dict[str, Any]:
     """Convert a folder of raw episodes into a LeRobot dataset at `out_dir`; returns a summary."""
     require("dataset", "converting demonstrations to a LeRobot dataset")
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from tqdm import tqdm
-
     raw_dir, out_dir = Path(raw_dir), Path(out_dir)
     paths = list_episodes(raw_dir)
     if not paths:
@@ -196,26 +194,42 @@ def convert(
     if not kept:
         raise ConversionError(f"no episodes left to convert in {raw_dir} ({counts})")
     first = read_episode(kept[0])
-    features = lerobot_features(first, with_images)
-    task = first.meta["task"]
-    description = task_description(task)
     repo_id = repo_id or f"local/{out_dir.name}"
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     for stale in out_dir.parent.glob(f".{out_dir.name}.partial-*"):
         logger.warning("removing %s left by an interrupted conversion", stale)
         shutil.rmtree(stale)
     staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
-    robot_type = "fr3_leap_bimanual" if first.arrays["action"].shape[1] == 46 else "fr3_leap"
+    try:
+        frames, seeds, sources = _write_dataset(staging, repo_id, kept, lerobot_features(first, with_images), raw_dir.name, progress)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    task, control_dt_s = first.meta["task"], float(first.meta["control_dt_s"])
+    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources, control_dt_s)
+    _publish(staging, out_dir)
+    return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
+
+
+def _write_dataset(root: Path, repo_id: str, kept: list[Path], features: dict[str, dict[str, Any]], name: str,
+                   progress: bool) -> tuple[int, list[int], list[str]]:  # fmt: skip
+    """The kept episodes as a LeRobot dataset at `root`, at the first one's control rate; returns
+    (frames, episode seeds, episode sources)."""
     import datasets as hf_datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tqdm import tqdm
 
     hf_datasets.disable_progress_bars()
+    first = read_episode(kept[0])
+    description = task_description(first.meta["task"])
     control_dt_s = float(first.meta["control_dt_s"])
+    robot_type = "fr3_leap_bimanual" if first.arrays["action"].shape[1] == 46 else "fr3_leap"
     dataset = LeRobotDataset.create(
-        repo_id, fps=round(1.0 / control_dt_s), features=features, root=staging, robot_type=robot_type, use_videos=False, video_backend="pyav"
+        repo_id, fps=round(1.0 / control_dt_s), features=features, root=root, robot_type=robot_type, use_videos=False, video_backend="pyav"
     )
     frames, seeds, sources = 0, [], []
     try:
-        for path in tqdm(kept, desc=f"converting {raw_dir.name}", unit="ep", disable=not progress):
+        for path in tqdm(kept, desc=f"converting {name}", unit="ep", disable=not progress):
             episode = read_episode(path)
             if episode.meta["control_dt_s"] != control_dt_s:
                 raise ConversionError(f"{path} runs at control_dt_s {episode.meta['control_dt_s']}, {kept[0].name} at {control_dt_s}: "
@@ -226,12 +240,13 @@ def convert(
             frames += episode.n_steps
             seeds.append(int(episode.meta["seed"]))
             sources.append(episode.meta["source"])
+    finally:
         dataset.finalize()
-    except BaseException:
-        dataset.finalize()
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources, control_dt_s)
+    return frames, seeds, sources
+
+
+def _publish(staging: Path, out_dir: Path) -> None:
+    """Rename the finished dataset into place (replacing an old one only once the new one is whole)."""
     if out_dir.exists():
         old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
         os.replace(out_dir, old)
@@ -239,7 +254,6 @@ def convert(
         shutil.rmtree(old)
     else:
         os.replace(staging, out_dir)
-    return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
 
 
 def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int], task: str, seeds: list[int], sources: list[str],
@@ -250,126 +264,7 @@ def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[
     record = {"task": task, "raw_folder": raw_dir.name, "episodes": [p.name for p in kept], "seeds": seeds,
               "sources": sorted(set(sources)), "skipped": counts, "control_dt_s": control_dt_s,
               "crop_min_m": list(env.crop_min_m), "crop_max_m": list(env.crop_max_m)}  # fmt: skip
-    (root / "meta" / "vihateleop_source.json").write_text(json.dumps(record, indent=2))
-
-
-def dataset_provenance(root: Path | str) -> dict[str, Any]:
-    """What `_write_provenance` recorded for a converted dataset ({} for other datasets)."""
-    path = Path(root) / "meta" / "vihateleop_source.json"
-    try:
-        return json.loads(path.read_text()) if path.is_file() else {}
-    except json.JSONDecodeError:
-        return {}
-
-
-def dataset_fingerprint(root: Path | str) -> str:
-    """SHA-1 over a LeRobot dataset's metadata files and the names and sizes of its data files:
-    changes whenever the dataset is converted again from other episodes (cheap: no data is read)."""
-    import hashlib
-
-    root = Path(root)
-    digest = hashlib.sha1()
-    for path in sorted(p for p in (root / "meta").rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
-    for path in sorted(p for p in (root / "data").rglob("*") if p.is_file()):
-        digest.update(f"{path.relative_to(root)}:{path.stat().st_size}".encode())
-    return digest.hexdigest()
-
-
-def local_file_problems(root: Path | str) -> list[str]:
-    """What is missing or unreadable among a local LeRobot dataset's files, each naming the file.
-
-    Checked before LeRobot opens a dataset: given a local root whose files are incomplete,
-    LeRobot falls back to downloading from the Hugging Face Hub, and the user sees a network
-    error instead of the name of the broken file. Reads only the parquet footers.
-    """
-    import pyarrow.parquet as pq
-
-    root = Path(root)
-    info_path = root / "meta" / "info.json"
-    if not info_path.is_file():
-        return [f"{info_path} is missing: not a LeRobot dataset (or an unfinished one)"]
-    try:
-        info = json.loads(info_path.read_text())
-    except json.JSONDecodeError as exc:
-        return [f"{info_path} is not valid JSON ({exc})"]
-    problems = []
-    for name in ("stats.json", "tasks.parquet"):
-        if not (root / "meta" / name).is_file():
-            problems.append(f"{root / 'meta' / name} is missing")
-    rows = 0
-    data_files = sorted((root / "data").rglob("*.parquet"))
-    if not data_files:
-        problems.append(f"{root / 'data'} holds no parquet files")
-    for path in data_files + sorted((root / "meta" / "episodes").rglob("*.parquet")):
-        try:
-            footer = pq.read_metadata(path)
-        except Exception as exc:  # pyarrow raises ArrowInvalid, OSError... for damaged files
-            problems.append(f"{path} is unreadable ({type(exc).__name__}: {exc})")
-            continue
-        if path.is_relative_to(root / "data"):
-            rows += footer.num_rows
-    if data_files and not problems and rows != info.get("total_frames"):
-        problems.append(f"the data files hold {rows} frames, {info_path} says {info.get('total_frames')}: a data file is missing")
-    return problems
-
-
-def check(root: Path | str) -> dict[str, Any]:
-    """Validate an existing LeRobot dataset; returns {"ok": bool, "problems": [...], ...}."""
-    require("dataset", "checking a LeRobot dataset")
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    root = Path(root)
-    problems = local_file_problems(root)
-    if problems:
-        return {"ok": False, "problems": problems}
-    dataset = LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
-    meta = dataset.meta
-    control_dt_s = dataset_provenance(root).get("control_dt_s", SceneConfig.control_dt_s)
-    if meta.fps != round(1.0 / control_dt_s):
-        problems.append(f"fps is {meta.fps}, the episodes' control period {control_dt_s} s means {round(1.0 / control_dt_s)}")
-    numeric = [k for k, f in meta.features.items() if f["dtype"] not in ("image", "video", "string")]
-    data = dataset.hf_dataset.with_format("numpy", columns=numeric)[:]
-    if len(data["index"]) != meta.total_frames:
-        problems.append(f"{len(data['index'])} frames stored, metadata says {meta.total_frames}")
-    episode_index = data["episode_index"]
-    if len(np.unique(episode_index)) != meta.total_episodes:
-        problems.append(f"{len(np.unique(episode_index))} episodes stored, metadata says {meta.total_episodes}")
-    timestamps, frame_index = data["timestamp"], data["frame_index"]
-    expected_ts = frame_index / meta.fps
-    if not np.allclose(timestamps, expected_ts, atol=1e-4):
-        problems.append("timestamps are not frame_index / fps")
-    for key, feature in meta.features.items():
-        if feature["dtype"] not in ("float32", "float64"):
-            continue
-        values = np.asarray(data[key])
-        if values.shape[1:] != tuple(feature["shape"]) and not (tuple(feature["shape"]) == (1,) and values.ndim == 1):
-            problems.append(f"{key} stored as {values.shape[1:]}, declared {tuple(feature['shape'])}")
-        if not np.all(np.isfinite(values)):
-            problems.append(f"{key} holds NaN or inf")
-        stats = meta.stats.get(key) if meta.stats else None
-        if stats is None:
-            problems.append(f"no statistics for {key}")
-            continue
-        for name in ("mean", "std", "min", "max"):
-            if not np.all(np.isfinite(np.asarray(stats[name]))):
-                problems.append(f"statistics {key}.{name} are not finite")
-    if meta.stats and "observation.point_cloud" in meta.stats:
-        pc = meta.stats["observation.point_cloud"]
-        if np.asarray(pc["min"]).shape != (3,):
-            problems.append(f"point cloud statistics should be per xyz channel (3,), got {np.asarray(pc['min']).shape}")
-    tasks = list(meta.tasks.index) if hasattr(meta.tasks, "index") else list(meta.tasks)
-    if not tasks or any(not str(t).strip() for t in tasks):
-        problems.append("empty task strings")
-    return {
-        "ok": not problems,
-        "problems": problems,
-        "episodes": meta.total_episodes,
-        "frames": meta.total_frames,
-        "features": sorted(meta.features),
-        "tasks": [str(t) for t in tasks],
-    }
+    (root / PROVENANCE_FILE).write_text(json.dumps(record, indent=2))
 
 
 def main(argv: list[str] | None = None) -> int:

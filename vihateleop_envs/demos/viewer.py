@@ -42,7 +42,7 @@ def load_episode(root: str | Path, episode: int) -> tuple[dict[str, np.ndarray],
     """(columns of the episode as NumPy arrays, the feature spec, fps) of a LeRobot dataset."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from vihateleop_envs.demos.convert import local_file_problems
+    from vihateleop_envs.demos.dataset_check import local_file_problems
 
     root = Path(root)
     problems = local_file_problems(root)
