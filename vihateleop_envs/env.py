@@ -144,7 +144,19 @@ class ViHaTeleopEnv(gym.Env):
         low = np.concatenate([r.ctrl_low for r in self.robots]).astype(np.float32)
         high = np.concatenate([r.ctrl_high for r in self.robots]).astype(np.float32)
         self.action_space = gym.spaces.Box(low, high, dtype=np.float32)
-        P = self.tactile.n_pads
+        self.observation_space = self._observation_space(num_points, pixels_size if include_pixels else None)
+
+        self._step_count = 0
+        self._last_tactile = None
+        self._per_step_hook = type(self)._after_physics_step is not ViHaTeleopEnv._after_physics_step
+        self._after_compile()
+        self._last_obs: dict[str, np.ndarray] | None = None
+        self._last_targets = self.home_targets()
+
+    def _observation_space(self, num_points: int, pixels_size: tuple[int, int] | None) -> gym.spaces.Dict:
+        """The Dict space of the module docstring's table, for this env's sensors and options."""
+        low, high = self.action_space.low, self.action_space.high
+        P, (rows, cols) = self.tactile.n_pads, (self.tactile.config.rows, self.tactile.config.cols)
         gel_max = self.tactile.config.gel.gel_thickness_mm
         crop_lo = np.broadcast_to(np.asarray(self.crop_min_m, np.float32), (num_points, 3))
         crop_hi = np.broadcast_to(np.asarray(self.crop_max_m, np.float32), (num_points, 3))
@@ -156,19 +168,12 @@ class ViHaTeleopEnv(gym.Env):
             "tactile": gym.spaces.Box(0.0, gel_max, shape=(P, rows, cols), dtype=np.float32),
             "tactile_points": gym.spaces.Box(taxel_lo, taxel_hi, dtype=np.float32),
         }
-        if include_pixels:
+        if pixels_size is not None:
             spaces["pixels"] = gym.spaces.Box(0, 255, shape=(*pixels_size, 3), dtype=np.uint8)
-        if include_privileged_state:
+        if self.include_privileged_state:
             dim = 3 * len(self.robots) + 7 * len(self.privileged_bodies) + self.privileged_target_dim
             spaces["privileged_state"] = gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
-        self.observation_space = gym.spaces.Dict(spaces)
-
-        self._step_count = 0
-        self._last_tactile = None
-        self._per_step_hook = type(self)._after_physics_step is not ViHaTeleopEnv._after_physics_step
-        self._after_compile()
-        self._last_obs: dict[str, np.ndarray] | None = None
-        self._last_targets = self.home_targets()
+        return gym.spaces.Dict(spaces)
 
     # ----------------------------------------------------------------- task hooks
     def _add_objects(self, spec: mujoco.MjSpec) -> None:
