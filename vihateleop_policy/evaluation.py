@@ -200,6 +200,42 @@ def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> Non
     print(f"wrote {out}/ (comparison.json, table.md, success.png)")
 
 
+def evaluate_one(args: argparse.Namespace) -> int:
+    """--policy: one run's report at --out."""
+    out = Path(args.out)
+    if out.suffix != ".json" or out.is_dir():
+        raise ValueError(f"--out must be a .json file for --policy, got {out}")
+    check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds,
+                  args.touch_off)  # fmt: skip
+    _writable(out.parent)
+    report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
+                      out.with_suffix("") / "videos" if args.videos else None, rollout_settings(args),
+                      args.device, args.backend, args.address)  # fmt: skip
+    write_json(out, report)
+    print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
+    return 0
+
+
+def evaluate_comparison(args: argparse.Namespace) -> int:
+    """--compare: every run checked before any rollout, then one report per run and the comparison."""
+    out = Path(args.out)
+    groups = [[run for run in side.split(",") if run] for side in args.compare]
+    names = [Path(run).name for group in groups for run in group]
+    if len(set(names)) != len(names):
+        raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
+    tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
+             for group in groups for run in group}  # every run checked before any rollout
+    if len(tasks) != 1:
+        raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
+    _writable(out)
+    reports = [[evaluated(run, out, args) for run in group] for group in groups]
+    if all(len(group) == 1 for group in reports):
+        write_pair(out, [group[0] for group in reports], args)
+    else:
+        write_seed_comparison(out, reports)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="evaluate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     which = parser.add_mutually_exclusive_group(required=True)
@@ -227,35 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         check_backend(args.backend, args.address, args.videos)
         if args.touch_off and args.compare:
             raise ValueError("--touch-off evaluates one visual-tactile policy without touch; use it with --policy")
-        if args.policy:
-            out = Path(args.out)
-            if out.suffix != ".json" or out.is_dir():
-                raise ValueError(f"--out must be a .json file for --policy, got {out}")
-            check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds,
-                          args.touch_off)  # fmt: skip
-            _writable(out.parent)
-            report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
-                              out.with_suffix("") / "videos" if args.videos else None, rollout_settings(args),
-                              args.device, args.backend, args.address)  # fmt: skip
-            write_json(out, report)
-            print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))
-            return 0
-        out = Path(args.out)
-        groups = [[run for run in side.split(",") if run] for side in args.compare]
-        names = [Path(run).name for group in groups for run in group]
-        if len(set(names)) != len(names):
-            raise ValueError(f"runs must have distinct folder names (their reports are <name>.json): {names}")
-        tasks = {check_request(run, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds)
-                 for group in groups for run in group}  # every run checked before any rollout
-        if len(tasks) != 1:
-            raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
-        _writable(out)
-        reports = [[evaluated(run, out, args) for run in group] for group in groups]
-        if all(len(group) == 1 for group in reports):
-            write_pair(out, [group[0] for group in reports], args)
-        else:
-            write_seed_comparison(out, reports)
-        return 0
+        return evaluate_one(args) if args.policy else evaluate_comparison(args)
     except EvaluationInterrupted as stop:
         partial = Path(args.out).with_suffix(".partial.json") if args.policy else Path(args.out) / "interrupted.partial.json"
         write_json(partial, {"interrupted": True, "episodes_detail": [r.to_dict() for r in stop.results],

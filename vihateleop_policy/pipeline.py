@@ -28,6 +28,28 @@ import time
 from pathlib import Path
 
 
+def demonstrations(task: str, source: str, demos: int, out: Path) -> tuple[Path, dict]:
+    """Stages 1-2: collect (resuming) and convert unless the dataset holds exactly these episodes;
+    returns (dataset folder, {"frames": ...})."""
+    from vihateleop_envs.demos.collect import collect
+    from vihateleop_envs.demos.convert import convert
+    from vihateleop_envs.demos.dataset_check import dataset_provenance
+    from vihateleop_envs.demos.format import episode_path
+
+    raw = out / ("raw" if source == "expert" else f"raw_{source}")
+    who = "synthetic operator, haptics on" if source == "operator" else "scripted expert"
+    print(f"[1/4] collecting {demos} {task} demonstrations ({who}) -> {raw}")
+    summary = collect(task, demos, raw, seed=0, source=source, workers=2, haptics=True if source == "operator" else None)
+    print(f"      {summary['successes']}/{summary['episodes']} successful")
+    data = out / f"lerobot_{source}_{demos}demos"
+    wanted = [episode_path(raw, r["index"]).name for r in summary["episodes_detail"] if r["success"]]
+    if dataset_provenance(data).get("episodes") == wanted:
+        print(f"[2/4] the LeRobot dataset {data} is up to date")
+        return data, {"frames": json.loads((data / "meta" / "info.json").read_text())["total_frames"]}
+    print(f"[2/4] converting to a LeRobot dataset -> {data}")
+    return data, convert(raw, data, only_success=True, overwrite=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="pipeline.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="PegInHole")
@@ -48,27 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     import dataclasses
 
     from vihateleop_policy import evaluation as evaluate_cli
-    from vihateleop_envs.demos.collect import collect
-    from vihateleop_envs.demos.convert import convert
-    from vihateleop_envs.demos.dataset_check import dataset_provenance
-    from vihateleop_envs.demos.format import episode_path
     from vihateleop_policy.training import Trainer, TrainConfig, TrainingError, load_run_config
 
     started = time.perf_counter()
     out = args.out
-    raw = out / ("raw" if args.source == "expert" else f"raw_{args.source}")
-    who = "synthetic operator, haptics on" if args.source == "operator" else "scripted expert"
-    print(f"[1/4] collecting {args.demos} {args.task} demonstrations ({who}) -> {raw}")
-    demos = collect(args.task, args.demos, raw, seed=0, source=args.source, workers=2, haptics=True if args.source == "operator" else None)
-    print(f"      {demos['successes']}/{demos['episodes']} successful")
-    data = out / f"lerobot_{args.source}_{args.demos}demos"
-    wanted = [episode_path(raw, r["index"]).name for r in demos["episodes_detail"] if r["success"]]
-    if dataset_provenance(data).get("episodes") == wanted:  # converted from exactly these episodes already
-        print(f"[2/4] the LeRobot dataset {data} is up to date")
-        dataset = {"frames": json.loads((data / "meta" / "info.json").read_text())["total_frames"]}
-    else:
-        print(f"[2/4] converting to a LeRobot dataset -> {data}")
-        dataset = convert(raw, data, only_success=True, overwrite=True)
+    data, dataset = demonstrations(args.task, args.source, args.demos, out)
     policy_overrides, train_overrides = load_run_config(args.config)
     budget = {"steps": args.steps, "epochs": None, "checkpoint_every": max(1, args.steps // 2), "num_threads": args.threads}
     train = dataclasses.replace(TrainConfig(), **(train_overrides | budget))

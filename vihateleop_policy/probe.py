@@ -137,6 +137,28 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
     return {k: v.float().numpy() for k, v in out.items()}
 
 
+def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[int, int, int]) -> dict[str, np.ndarray]:
+    """Name -> (frames, features) on the held frames: the trained and the random-weight encoder's
+    parts, the raw joint state and, where the dataset has taxels, the raw per-pad contact features."""
+    from vihateleop_policy.encoder import contact_features
+
+    c = policy.config
+    feature_sets: dict[str, np.ndarray] = {}
+    for name, net in (("trained", policy), ("random", random_twin)):
+        parts: dict[str, list[np.ndarray]] = {}
+        for chunk in np.array_split(held, max(1, len(held) // 256)):
+            batch = {k: v for k, v in data.batch(chunk).items() if k in c.batch_keys}
+            for part, value in encoder_features(net, pre, batch).items():
+                parts.setdefault(part, []).append(value)
+        feature_sets.update({f"{name}/{part}": np.concatenate(v) for part, v in parts.items()})
+    feature_sets["raw/joint_state"] = data.arrays[STATE][held]
+    if TACTILE_POINTS in data.arrays:
+        taxels = torch.from_numpy(data.arrays[TACTILE_POINTS][held])
+        lo, hi = torch.tensor(c.workspace_min_m), torch.tensor(c.workspace_max_m)
+        feature_sets["raw/contact_features"] = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm).flatten(1).numpy()
+    return feature_sets
+
+
 def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "tube", test_fraction: float = 0.2,
               max_frames: int = 4000, seed: int = 0, checkpoint: str | Path | None = None,
               near_goal_m: float = 0.02) -> dict[str, Any]:  # fmt: skip
@@ -145,7 +167,6 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
 
     import vihateleop_policy  # noqa: F401
     from vihateleop_policy.data import WindowDataset, WindowSpec
-    from vihateleop_policy.encoder import contact_features
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
 
     run = Path(run)
@@ -184,21 +205,7 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
         targets["offset_to_goal"] = (offset, np.linalg.norm(offset, axis=1) < near_goal_m)
 
     torch.manual_seed(seed)
-    random_twin = ViTacDiffusionPolicy(c).eval()
-    feature_sets: dict[str, np.ndarray] = {}
-    for name, net in (("trained", policy), ("random", random_twin)):
-        parts: dict[str, list[np.ndarray]] = {}
-        for chunk in np.array_split(held, max(1, len(held) // 256)):
-            batch = {k: v for k, v in data.batch(chunk).items() if k in c.batch_keys}
-            for part, value in encoder_features(net, pre, batch).items():
-                parts.setdefault(part, []).append(value)
-        feature_sets.update({f"{name}/{part}": np.concatenate(v) for part, v in parts.items()})
-    feature_sets["raw/joint_state"] = data.arrays[STATE][held]
-    if TACTILE_POINTS in data.arrays:
-        taxels = torch.from_numpy(data.arrays[TACTILE_POINTS][held])
-        grid = tuple(recorded["observation.tactile"]["shape"])
-        lo, hi = torch.tensor(c.workspace_min_m), torch.tensor(c.workspace_max_m)
-        feature_sets["raw/contact_features"] = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm).flatten(1).numpy()
+    feature_sets = _feature_sets(policy, ViTacDiffusionPolicy(c).eval(), pre, data, held, tuple(recorded["observation.tactile"]["shape"]))
     results: dict[str, Any] = {}
     for target_name, (target, rows) in targets.items():
         t, e, held_test = target[rows], episode[held][rows], test[rows]
