@@ -56,6 +56,27 @@ def _test(x: list[float], y: list[float], zero_method: str) -> float | None:
     return wilcoxon_signed_rank(x, y, zero_method) if len(x) else None
 
 
+def _likert(likert: list[dict[str, Any]], humans: set[str], off: str, on: str, zero_method: str) -> dict[str, Any]:
+    """Per questionnaire item: the human participants who rated it in both conditions, their
+    mean and SD per condition, and the paired test."""
+    ratings: dict[str, Any] = {}
+    for item in LIKERT_ITEMS:
+        values = {c: {} for c in (off, on)}
+        for row in likert:
+            score = (row.get("ratings") or {}).get(item)
+            if row["participant"] in humans and score is not None:
+                values[row["condition"]][row["participant"]] = float(score)
+        paired = sorted(set(values[off]) & set(values[on]))
+        x, y = [values[off][p] for p in paired], [values[on][p] for p in paired]
+        ratings[item] = {
+            "n": len(paired),
+            off: (float(np.mean(x)), float(np.std(x, ddof=1)) if len(x) > 1 else 0.0) if x else None,
+            on: (float(np.mean(y)), float(np.std(y, ddof=1)) if len(y) > 1 else 0.0) if y else None,
+            "p": _test(x, y, zero_method),
+        }
+    return ratings
+
+
 def analyse(folder: str | Path, zero_method: str = "wilcox") -> dict[str, Any]:
     folder = Path(folder)
     protocol = StudyProtocol.load(folder / "protocol.yaml")
@@ -104,22 +125,7 @@ def analyse(folder: str | Path, zero_method: str = "wilcox") -> dict[str, Any]:
                                   "paired_participants": len(paired_times)},
             "first_stack": {off: float(np.mean(blue[off])), on: float(np.mean(blue[on]))},
         }  # fmt: skip
-    ratings: dict[str, Any] = {}
-    humans = {p.id for p in protocol.participants if p.kind == "human"}
-    for item in LIKERT_ITEMS:
-        values = {c: {} for c in (off, on)}
-        for row in likert:
-            score = (row.get("ratings") or {}).get(item)
-            if row["participant"] in humans and score is not None:
-                values[row["condition"]][row["participant"]] = float(score)
-        paired = sorted(set(values[off]) & set(values[on]))
-        x, y = [values[off][p] for p in paired], [values[on][p] for p in paired]
-        ratings[item] = {
-            "n": len(paired),
-            off: (float(np.mean(x)), float(np.std(x, ddof=1)) if len(x) > 1 else 0.0) if x else None,
-            on: (float(np.mean(y)), float(np.std(y, ddof=1)) if len(y) > 1 else 0.0) if y else None,
-            "p": _test(x, y, zero_method),
-        }
+    ratings = _likert(likert, {p.id for p in protocol.participants if p.kind == "human"}, off, on, zero_method)
     return {"protocol": protocol.to_dict(), "conditions": [off, on], "zero_method": zero_method, "tasks": tasks,
             "likert": ratings, "trials": len(trials)}  # fmt: skip
 
