@@ -8,7 +8,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = {
-    "": 0, "errors": 0, "extras": 0, "files": 0, "stats": 0, "distributed": 0,
+    "": 0, "errors": 0, "extras": 0, "files": 0, "stats": 0, "distributed": 0, "rotations": 0,
     "assets": 1, "scene": 1, "robot": 1, "kinematics": 1, "rendering": 1, "contacts": 1, "grasping": 1,
     "sensors": 2,
     "env": 3, "episode": 3, "tasks": 3,

@@ -52,6 +52,7 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError, InvalidActionError
+from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.rendering import RenderConfig, SceneRenderer
 from vihateleop_envs.robot import ArmHand
 from vihateleop_envs.scene import SceneConfig, build_scene_spec
@@ -90,6 +91,9 @@ class ViHaTeleopEnv(gym.Env):
     settle_s: ClassVar[float] = 0.1
     privileged_bodies: ClassVar[tuple[str, ...]] = ()
     privileged_target_dim: ClassVar[int] = 0
+    grasps: ClassVar[dict[str, PinchGrasp]] = {}
+    """The task's pinch grasps by name (`grasping.PinchGrasp`: width, squeeze, fingers, offset,
+    lift), shared by its scripted expert and its synthetic operator."""
 
     @classmethod
     def episode_steps(cls) -> int:

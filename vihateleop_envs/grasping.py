@@ -12,13 +12,64 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from vihateleop_envs.errors import ViHaTeleopError
+from vihateleop_envs.errors import ConfigError, ViHaTeleopError
 from vihateleop_envs.kinematics import align_rotation, pinch_posture, solve_arm_ik
 from vihateleop_envs.robot import ArmHand
 
 
 class GraspPlanningError(ViHaTeleopError):
     """No arm posture reaches the requested grasp."""
+
+
+@dataclass(frozen=True)
+class PinchGrasp:
+    """How one of a task's objects is pinched: an entry of the task's grasp table
+    (`ViHaTeleopEnv.grasps`), read by the scripted expert and the synthetic operator alike.
+
+    Attributes:
+        width_m: the object's width along the pinch axis.
+        squeeze_m: how far past the object's surfaces the hand closes; the capped servo torque
+            then sets the grip force (a fragile object gets a millimetre or two).
+        fingers: ("if",) thumb against index (narrow objects, which would slip into the gap
+            between index and middle), or ("if", "mf") thumb against both.
+        offset_z_m: height of the pinch centre above the object's centre.
+        lift_m: how high the object is lifted straight up after closing (0: not lifted).
+        axis_world: direction from the thumb pad to the finger pads; None for a box pinched
+            across the pair of faces nearest world +y (`box_face_axis` of its pose).
+        approach_world: direction the hand moves in along its last approach (down: from above).
+        side: which hand ("right" or "left").
+        fragile: closed onto and opened off slowly.
+    """
+
+    width_m: float
+    squeeze_m: float
+    fingers: tuple[str, ...] = ("if", "mf")
+    offset_z_m: float = 0.0
+    lift_m: float = 0.1
+    axis_world: tuple[float, float, float] | None = (0.0, 1.0, 0.0)
+    approach_world: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    side: str = "right"
+    fragile: bool = False
+
+    def __post_init__(self) -> None:
+        if not (self.width_m > 0 and self.squeeze_m >= 0 and self.lift_m >= 0):
+            raise ConfigError(f"a pinch grasp needs width_m > 0, squeeze_m >= 0 and lift_m >= 0, got {self}")
+        if self.side not in ("right", "left"):
+            raise ConfigError(f"a pinch grasp's side is 'right' or 'left', got {self.side!r}")
+
+    def axis(self, R_world_object: np.ndarray) -> np.ndarray:
+        """The pinch axis (world frame) for an object with orientation `R_world_object`."""
+        if self.axis_world is None:
+            return box_face_axis(R_world_object)
+        return np.asarray(self.axis_world, float)
+
+
+def box_face_axis(R_world_box: np.ndarray) -> np.ndarray:
+    """The horizontal face normal of an upright, yawed box that points most nearly along world +y
+    (the pinch axis across the box for a hand reaching from above)."""
+    yaw = float(np.arctan2(R_world_box[1, 0], R_world_box[0, 0]))
+    candidates = [np.array([np.cos(yaw + k * np.pi / 2), np.sin(yaw + k * np.pi / 2), 0.0]) for k in range(4)]
+    return max(candidates, key=lambda v: v[1])
 
 
 @dataclass(frozen=True)

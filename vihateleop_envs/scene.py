@@ -34,6 +34,7 @@ import numpy as np
 
 from vihateleop_envs.assets.menagerie import model_path
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.rotations import mat_to_quat
 
 Side = Literal["right", "left"]
 Finger = Literal["th", "if", "mf"]
@@ -111,12 +112,6 @@ R_DS_PAD = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 """Rotation from the pad frame to the distal-link frame (columns: pad x, y, z in ds axes)."""
 
 
-def _mat_to_quat(R: np.ndarray) -> np.ndarray:
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R, dtype=float).reshape(9))
-    return quat
-
-
 def look_at_quat(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """MuJoCo camera quaternion (wxyz) for a camera at `eye` looking at `target`.
 
@@ -127,7 +122,7 @@ def look_at_quat(eye: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.
     right = np.cross(forward, up)
     right /= np.linalg.norm(right)
     true_up = np.cross(right, forward)
-    return _mat_to_quat(np.column_stack([right, true_up, -forward]))
+    return mat_to_quat(np.column_stack([right, true_up, -forward]))
 
 
 @dataclass(frozen=True)
@@ -289,7 +284,7 @@ def _add_hand_ray_proxies(hand: mujoco.MjSpec) -> None:
 def _add_pad(body: mujoco.MjsBody, name: str, pad: PadSpec, config: SceneConfig) -> None:
     normal_ds = R_DS_PAD[:, 2]
     face_ds = np.asarray(pad.centre_ds_m) + pad.protrusion_m * normal_ds
-    quat = _mat_to_quat(R_DS_PAD)
+    quat = mat_to_quat(R_DS_PAD)
     body.add_site(name=name, pos=face_ds, quat=quat, size=[0.002, 0, 0], rgba=[1, 0.3, 0.1, 1], group=5)
     body.add_geom(
         name=name,

@@ -271,3 +271,35 @@ def test_every_task_has_an_operator_with_its_env(egg_env):
         make_operator("Juggling", egg_env, seed=0)
     with pytest.raises(ConfigError, match="feedback"):
         make_operator("EggTransfer", egg_env, seed=0, feedback=HapticFeedback(("left",)))
+
+
+def test_the_operator_and_the_expert_pinch_with_the_tasks_grasp_table(egg_env):
+    from vihateleop_envs.demos.skills import ArmSkills
+    from vihateleop_envs.tasks import task_class
+
+    assert all(task_class(task).grasps for task in vihateleop_envs.TASKS)
+    grasp = egg_env.grasps["egg"]
+    operator = make_operator("EggTransfer", egg_env, seed=0)
+    assert operator.first_grasp("right") == "egg"
+    spec = operator.shapes["egg"].spec
+    assert (spec.width_m, spec.squeeze_m, spec.fingers, spec.fragile) == (grasp.width_m, grasp.squeeze_m, grasp.fingers, True)
+    egg_env.reset(seed=3)
+    pinch = ArmSkills(egg_env).pinch_for(grasp)
+    # the expert's planned pinch axis, in the world, is the table's (across the egg, along y), to
+    # within the degree or two that the weighted fit against the approach direction leaves
+    axis = pinch.R_world_flange @ pinch.open.axis_flange
+    assert np.degrees(np.arccos(axis @ np.array(grasp.axis_world))) < 2.0
+    assert pinch.open.q_hand.shape == (16,)
+
+
+def test_a_box_is_pinched_across_the_faces_nearest_the_left_right_axis():
+    from vihateleop_envs.grasping import PinchGrasp, box_face_axis
+
+    yaw = np.radians(100.0)  # face normals at 100, 190, 280 and 10 degrees: 100 points most along +y
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    assert box_face_axis(R) == pytest.approx([np.cos(yaw), np.sin(yaw), 0.0])
+    assert PinchGrasp(0.05, 0.015, axis_world=None).axis(R) == pytest.approx(box_face_axis(R))
+    with pytest.raises(ConfigError, match="width_m"):
+        PinchGrasp(0.0, 0.01)
+    with pytest.raises(ConfigError, match="side"):
+        PinchGrasp(0.05, 0.01, side="middle")

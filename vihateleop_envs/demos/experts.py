@@ -16,7 +16,7 @@ import numpy as np
 from vihateleop_envs.demos.skills import ArmSkills
 from vihateleop_envs.env import ViHaTeleopEnv
 from vihateleop_envs.grasping import GraspPlanningError
-from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
+from vihateleop_envs.tasks import bimanual_handover, chip_grasp, egg_transfer, fruit_place, peg_in_hole
 
 
 class ScriptedExpert:
@@ -50,16 +50,6 @@ class ScriptedExpert:
         raise NotImplementedError
 
 
-def _face_axis(yaw_rad: float) -> np.ndarray:
-    """The horizontal face normal of a yawed cube closest to world +y."""
-    candidates = [np.array([np.cos(yaw_rad + k * np.pi / 2), np.sin(yaw_rad + k * np.pi / 2), 0.0]) for k in range(4)]
-    return max(candidates, key=lambda v: v[1])
-
-
-def _yaw(R: np.ndarray) -> float:
-    return float(np.arctan2(R[1, 0], R[0, 0]))
-
-
 class PegInHoleExpert(ScriptedExpert):
     """Thumb-index pinch near the tube top; lift; servo the tube bottom onto the target hole axis
     (the 1.5 mm clearance leaves no room for open-loop placement); push it down; let go."""
@@ -69,9 +59,9 @@ class PegInHoleExpert(ScriptedExpert):
     def script(self):
         env = self.env
         arm = ArmSkills(env)
-        pinch = arm.pinch(2 * peg_in_hole.TUBE_RADIUS_M, 0.012, axis_world=(1.0, 0.0, 0.0), fingers=("if",))
-        grasp_dz = peg_in_hole.TUBE_HALF_LENGTH_M - 0.018  # near the top, above the block
-        yield from arm.pick("tube", pinch, grasp_offset_m=(0, 0, grasp_dz), lift_m=0.075)
+        grasp = env.grasps["tube"]
+        pinch = arm.pinch_for(grasp)
+        yield from arm.pick("tube", pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m)
         offset = arm.carried_offset("tube", pinch)
         above_z = env.rim_z_m + peg_in_hole.TUBE_HALF_LENGTH_M + 0.03
         yield from arm.move_pinch([*env.target_hole_xy, above_z] - offset, pinch, pinch.closed.q_hand, 1.5)
@@ -100,11 +90,12 @@ class CubeStackExpert(ScriptedExpert):
     def script(self):
         env = self.env
         arm = ArmSkills(env)
-        width = 2 * cube_stack.CUBE_HALF_M
+        grasp = env.grasps["cube"]
+        width = grasp.width_m
         for below, cube in (("red", "blue"), ("blue", "yellow")):
             _, R_cube = env.object_pose(f"{cube}_cube")
-            pinch = arm.pinch(width, 0.015, axis_world=_face_axis(_yaw(R_cube)))
-            yield from arm.pick(f"{cube}_cube", pinch, grasp_offset_m=(0, 0, 0.004), lift_m=0.12)
+            pinch = arm.pinch_for(grasp, R_cube)
+            yield from arm.pick(f"{cube}_cube", pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m)
             base = env.object_pose(f"{below}_cube")[0]
             yield from arm.place(f"{cube}_cube", pinch, base + [0, 0, width - 0.003], above_m=0.06, descend_speed_m_s=0.05)
         yield from arm.move_joints(env.robots[0].home(), 1.5)
@@ -119,8 +110,9 @@ class FruitPlaceExpert(ScriptedExpert):
         arm = ArmSkills(env)
         for fruit in ("orange", "lime"):
             radius = fruit_place.FRUITS[fruit]["radius_m"]
-            pinch = arm.pinch(2 * radius, 0.015, axis_world=(0.0, 1.0, 0.0))
-            yield from arm.pick(fruit, pinch, lift_m=0.14)
+            grasp = env.grasps[fruit]
+            pinch = arm.pinch_for(grasp)
+            yield from arm.pick(fruit, pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m)
             drop = np.array([*env.basket_xy, fruit_place.BASKET_WALL_M + fruit_place.BASKET_HEIGHT_M + radius + 0.02])
             yield from arm.place(fruit, pinch, drop, above_m=0.04, retreat_m=0.08)
             yield from arm.hold(0.5)
@@ -137,15 +129,16 @@ class BimanualHandoverExpert(ScriptedExpert):
         env = self.env
         right, left = ArmSkills(env, 0), ArmSkills(env, 1)
         h = bimanual_handover.BOTTLE_HALF_HEIGHT_M
-        width = 2 * bimanual_handover.BOTTLE_RADIUS_M
-        top = right.pinch(width, 0.02, axis_world=(1.0, 0.0, 0.0))
-        yield from right.pick("container", top, grasp_offset_m=(0, 0, h - 0.03), lift_m=0.12)
+        top_grasp, side_grasp = env.grasps["top"], env.grasps["side"]
+        top = right.pinch_for(top_grasp)
+        yield from right.pick("container", top, grasp_offset_m=(0, 0, top_grasp.offset_z_m), lift_m=top_grasp.lift_m)
         offset = right.carried_offset("container", top)
         handover = np.array([0.5, -0.02, h + 0.12])
         yield from right.move_pinch(handover - offset, top, top.closed.q_hand, 2.0, speed_limit_m_s=0.15)
         yield from right.hold(0.5)
-        side = left.pinch(width, 0.02, axis_world=(1.0, 0.0, 0.0), approach_world=(0.0, -1.0, 0.0))
-        yield from left.pick("container", side, grasp_offset_m=(0, 0, -0.035), approach_m=0.1, lift_m=0.0, settle_s=0.6)
+        side = left.pinch_for(side_grasp)
+        yield from left.pick("container", side, grasp_offset_m=(0, 0, side_grasp.offset_z_m), approach_m=0.1,
+                             lift_m=side_grasp.lift_m, settle_s=0.6)  # fmt: skip
         yield from right.move_joints(np.concatenate([right.command()[:7], top.open.q_hand]), 0.8)
         here = right.here(top)
         yield from right.move_pinch(here + [0, 0, 0.1], top, top.open.q_hand, 1.0)
@@ -163,8 +156,9 @@ class EggTransferExpert(ScriptedExpert):
     def script(self):
         env = self.env
         arm = ArmSkills(env)
-        pinch = arm.pinch(2 * egg_transfer.EGG_RADII_M[0], 0.004, axis_world=(0.0, 1.0, 0.0))
-        yield from arm.pick("egg", pinch, grasp_offset_m=(0, 0, 0.002), lift_m=0.12, close_s=1.5)
+        grasp = env.grasps["egg"]
+        pinch = arm.pinch_for(grasp)
+        yield from arm.pick("egg", pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m, close_s=1.5)
         target = np.array([*env.bowl_xy, egg_transfer.BOWL_WALL_M + egg_transfer.EGG_RADII_M[0] + 0.003])
         yield from arm.place("egg", pinch, target, above_m=0.07, descend_speed_m_s=0.04, open_s=1.5, retreat_m=0.1)
         yield from arm.move_joints(env.robots[0].home(), 1.5)
@@ -177,8 +171,9 @@ class ChipGraspExpert(ScriptedExpert):
     def script(self):
         env = self.env
         arm = ArmSkills(env)
-        pinch = arm.pinch(2 * chip_grasp.CHIP_HALF_M[1], 0.0015, axis_world=(0.0, 1.0, 0.0))
-        yield from arm.pick("chip", pinch, grasp_offset_m=(0, 0, 0.005), lift_m=0.1)
+        grasp = env.grasps["chip"]
+        pinch = arm.pinch_for(grasp)
+        yield from arm.pick("chip", pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m)
         drop = np.array([*env.container_xy, chip_grasp.CONTAINER_WALL_M + chip_grasp.CONTAINER_HEIGHT_M + chip_grasp.CHIP_HALF_M[2] + 0.01])
         yield from arm.place("chip", pinch, drop, above_m=0.04, open_s=1.5, retreat_m=0.08)
         yield from arm.move_joints(env.robots[0].home(), 1.5)

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.env import ViHaTeleopEnv
-from vihateleop_envs.grasping import GraspPlanningError
+from vihateleop_envs.grasping import GraspPlanningError, PinchGrasp
 from vihateleop_envs.kinematics import PinchPosture, align_rotation, pinch_posture, solve_arm_ik
 
 Actions = Iterator[np.ndarray]
@@ -89,6 +89,11 @@ class ArmSkills:
         release = self.posture(width_m + release_margin_m, q_init=closed.q_hand, fingers=fingers, centre_flange_m=centre)
         R = align_rotation([(opened.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), approach)], [1.0, 0.3])
         return Pinch(R_world_flange=R, open=opened, closed=closed, release=release)
+
+    def pinch_for(self, grasp: PinchGrasp, R_world_object: np.ndarray | None = None) -> Pinch:
+        """The pinch of a task's grasp-table entry (`R_world_object`: the box's orientation, for a
+        grasp across its faces)."""
+        return self.pinch(grasp.width_m, grasp.squeeze_m, grasp.axis(R_world_object), grasp.approach_world, fingers=grasp.fingers)
 
     def pinch_point(self, q: np.ndarray, posture: PinchPosture, R: np.ndarray) -> np.ndarray:
         """Where the pinch centre of `posture` lies for arm joints q[:7] (world frame)."""

@@ -7,6 +7,7 @@ import numpy as np
 
 from vihateleop_envs.assets.objects import add_open_box, add_round_object
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness
 
 FRUITS = {
@@ -64,6 +65,7 @@ class FruitPlaceEnv(ViHaTeleopEnv):
     privileged_bodies = tuple(FRUITS)
     privileged_target_dim = 2
     task_description = "Place the orange in the basket, then the lime in the same basket."
+    grasps = {name: PinchGrasp(2 * fruit["radius_m"], 0.015, lift_m=0.14) for name, fruit in FRUITS.items()}
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:
         add_open_box(spec, "basket", (0.53, -0.18, 0.0), BASKET_INNER_HALF_M, BASKET_HEIGHT_M, BASKET_WALL_M)

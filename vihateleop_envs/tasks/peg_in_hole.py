@@ -7,6 +7,7 @@ import numpy as np
 
 from vihateleop_envs.assets.objects import add_cylinder_object, add_hole_block
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness, tilt_rad
 
 TUBE_RADIUS_M = 0.012
@@ -65,6 +66,9 @@ class PegInHoleEnv(ViHaTeleopEnv):
     privileged_bodies = ("tube",)
     privileged_target_dim = 3
     task_description = "Pull the tube out of its hole and insert it into the other hole."
+    grasps = {"tube": PinchGrasp(2 * TUBE_RADIUS_M, 0.012, ("if",), offset_z_m=TUBE_HALF_LENGTH_M - 0.018, lift_m=0.075,
+                                 axis_world=(1.0, 0.0, 0.0))}  # fmt: skip
+    """Thumb against index near the tube's top, above the block it stands in."""
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:
         offsets = [(0.0, HOLE_SPACING_M / 2), (0.0, -HOLE_SPACING_M / 2)]

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from vihateleop_envs import rotations
 from vihateleop_envs.errors import ConfigError
 
 
@@ -53,9 +54,7 @@ def quat_to_mat(quat_wxyz) -> np.ndarray:
 
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit wxyz quaternion (w >= 0) of a rotation matrix."""
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
-    return normalise_quat(q)
+    return normalise_quat(rotations.mat_to_quat(R))
 
 
 def axis_angle_to_quat(axis, angle_rad: float) -> np.ndarray:

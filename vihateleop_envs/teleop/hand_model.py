@@ -47,6 +47,7 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.rotations import mat_to_quat
 from vihateleop_envs.scene import HAND_JOINTS, PADS, R_DS_PAD, SceneConfig, Side, build_scene_spec
 
 POINTS: tuple[str, ...] = ("wrist", "th", "if", "mf", "rf")
@@ -77,12 +78,6 @@ class HandKinematics:
     jac_normals: np.ndarray | None = None
 
 
-def _quat(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
-    return q
-
-
 def build_hand_spec(side: Side, wrist_offset_m: float = DEFAULT_WRIST_OFFSET_M, menagerie_root=None) -> mujoco.MjSpec:
     """A spec holding only one LEAP hand (with pads), the palm at the world origin, plus the
     `wrist` and `rf_face` sites described in the module docstring."""
@@ -100,7 +95,7 @@ def build_hand_spec(side: Side, wrist_offset_m: float = DEFAULT_WRIST_OFFSET_M, 
     normal_ds = R_DS_PAD[:, 2]
     spec.body(f"{_PREFIX}{side}/rf_ds").add_site(
         name=f"{_PREFIX}{side}/rf_face", pos=np.asarray(ring.centre_ds_m) + ring.protrusion_m * normal_ds,
-        quat=_quat(R_DS_PAD), size=[0.002, 0, 0], group=5,
+        quat=mat_to_quat(R_DS_PAD), size=[0.002, 0, 0], group=5,
     )  # fmt: skip
     # The wrist lies on the middle finger's line: the y of its pad at q = 0 (each LEAP finger
     # runs 15 mm to -y of its MCP motor in both models, so the MCP body's y is not that line).

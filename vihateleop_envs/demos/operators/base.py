@@ -51,7 +51,7 @@ from vihateleop_envs.teleop.inputs import HandInput, OperatorFrame, OperatorInpu
 from vihateleop_envs.teleop.session import SessionConfig
 from vihateleop_envs.demos.operators.config import OperatorConfig
 from vihateleop_envs.demos.operators.feedback import HapticFeedback
-from vihateleop_envs.demos.operators.grasps import GraspShape, GraspSpec
+from vihateleop_envs.demos.operators.grasps import GraspShape, grasp_spec
 from vihateleop_envs.demos.operators.motion import OrnsteinUhlenbeck, Steps, Tremor, fitts_duration_s, min_jerk, rotvec_to_mat, slerp
 from vihateleop_envs.demos.operators.skills import GraspSkills
 from vihateleop_envs.demos.operators.view import OperatorView
@@ -101,8 +101,9 @@ class _Noise:
 
 
 class SyntheticOperator(GraspSkills, OperatorInput):
-    """Base class of the task operators: subclasses set `task`, `watched`, `GRASPS` and write
-    `script()`, a generator yielding once per control step.
+    """Base class of the task operators: subclasses set `task`, `watched` and write `script()`, a
+    generator yielding once per control step. The grasps are the env's grasp table
+    (`ViHaTeleopEnv.grasps`), each turned into a `GraspShape` for its hand.
 
     Args:
         env: the ViHaTeleop env the session drives (wrappers allowed).
@@ -115,8 +116,6 @@ class SyntheticOperator(GraspSkills, OperatorInput):
 
     task: ClassVar[str] = ""
     watched: ClassVar[tuple[str, ...]] = ()
-    GRASPS: ClassVar[dict[str, tuple[str, GraspSpec]]] = {}
-    """Grasp name -> (side, spec)."""
 
     def __init__(self, env, seed: int, session_config: SessionConfig | None = None, config: OperatorConfig | None = None,
                  feedback: HapticFeedback | None = None):  # fmt: skip
@@ -132,9 +131,10 @@ class SyntheticOperator(GraspSkills, OperatorInput):
             raise ConfigError(f"the feedback channel covers {feedback.sides}, the env has hands {self.sides}")
         self.dt_s = float(self.env.control_dt_s)
         retargeting = self.session_config.retargeting
+        self.grasps = dict(self.env.grasps)
         self.shapes = {
-            name: GraspShape.get(spec, side, retargeting, self.parallel, self.session_config.wrist_offset_m)
-            for name, (side, spec) in self.GRASPS.items()
+            name: GraspShape.get(grasp_spec(g), g.side, retargeting, self.parallel, self.session_config.wrist_offset_m)
+            for name, g in self.grasps.items()
         }
         self.view: OperatorView | None = None
         self.hands: dict[str, HandIntent] = {}
@@ -206,9 +206,9 @@ class SyntheticOperator(GraspSkills, OperatorInput):
 
     # ------------------------------------------------------------------ subclass API
     def first_grasp(self, side: str) -> str:
-        """The grasp shape a hand starts with (the first of `GRASPS` for that side)."""
-        for name, (grasp_side, _) in self.GRASPS.items():
-            if grasp_side == side:
+        """The grasp shape a hand starts with (the first of the task's grasps for that side)."""
+        for name, grasp in self.grasps.items():
+            if grasp.side == side:
                 return name
         raise ConfigError(f"{type(self).__name__} has no grasp for the {side} hand")
 
@@ -237,7 +237,7 @@ class SyntheticOperator(GraspSkills, OperatorInput):
             "config": asdict(self.config),
             "haptics": self.feedback is not None,
             "parallel": self.parallel,
-            "grasps": {name: {"side": side, **asdict(spec)} for name, (side, spec) in self.GRASPS.items()},
+            "grasps": {name: {"side": g.side, **asdict(grasp_spec(g))} for name, g in self.grasps.items()},
             "draws": {"speed_factor": round(self.speed_factor, 4), "reaction_time_s": round(self.reaction_time_s, 4)},
         }
 

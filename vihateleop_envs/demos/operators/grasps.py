@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
+from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.kinematics import PINCH_FINGERS, align_rotation, pinch_posture
 from vihateleop_envs.robot import ArmHand
 from vihateleop_envs.scene import SceneConfig, build_scene_spec
@@ -93,6 +94,11 @@ class GraspSpec:
     @property
     def lowest_m(self) -> float:
         return max(self.closed_m - self.deep_m, 0.0)
+
+
+def grasp_spec(grasp: PinchGrasp) -> GraspSpec:
+    """The operator's spec of a task's grasp-table entry (the margins at their defaults)."""
+    return GraspSpec(grasp.width_m, grasp.squeeze_m, grasp.fingers, fragile=grasp.fragile)
 
 
 @lru_cache(maxsize=4)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.demos.operators.motion import Steps, min_jerk
 
 
@@ -107,13 +108,20 @@ class GraspSkills:
             self.log("reach_correction", side=side, error_mm=float(np.linalg.norm(error) * 1e3))
 
     # ------------------------------------------------------------------ pick and place
-    def pick(self, side: str, grasp: str, obj: str, width_m: float, grasp_point, axis_world,
-             approach_world=(0.0, 0.0, -1.0), lift_m: float = 0.1, approach_m: float | None = None,
+    def pick(self, grasp: str, obj: str, grasp_point=None, axis_world=None, approach_m: float | None = None,
              settle_s: float = 0.4, check_lift: bool = True) -> Steps:  # fmt: skip
-        """Reach, close on and lift an object; retries up to `grasp_attempts` times, each time
-        squeezing more (the grasp's squeeze times the attempt), when the object did not come up
-        with the hand. `grasp_point(pos, R)` maps the seen object pose to
-        the wanted pinch centre. Sets `self.picked` (bool)."""
+        """Reach, close on and lift `obj` with the task's grasp `grasp` (its hand, width, approach
+        and lift); retries up to `grasp_attempts` times, each time squeezing more (the grasp's
+        squeeze times the attempt), when the object did not come up with the hand.
+        `grasp_point(pos, R)` maps the seen object pose to the wanted pinch centre (default: the
+        grasp's `offset_z_m` above the centre); `axis_world` overrides the grasp's pinch axis (a
+        box's, which depends on its seen pose). Sets `self.picked` (bool)."""
+        g = self.grasps[grasp]
+        side, width_m, approach_world, lift_m = g.side, g.width_m, g.approach_world, g.lift_m
+        axis_world = g.axis_world if axis_world is None else axis_world
+        if axis_world is None:
+            raise ConfigError(f"grasp {grasp!r} has no fixed pinch axis: pass axis_world (the box's face axis)")
+        grasp_point = grasp_point or (lambda pos, R: pos + [0.0, 0.0, g.offset_z_m])
         c = self.config
         self.picked = False
         self.log("pick", side=side, obj=obj)

@@ -1,8 +1,8 @@
 """One synthetic operator per task, scripted in the operator's space.
 
-The grasp geometry is that of the scripted experts (`demos/experts.py`), which reach 50/50 on
-every task: pinch axes, grasp heights, squeeze per object, the thumb-index pinch for the tube,
-placing heights, the left hand's side grasp in the handover. What differs is who executes it:
+The grasp geometry is the task's grasp table (`ViHaTeleopEnv.grasps`: pinch axes, grasp heights,
+squeeze per object, the thumb-index pinch for the tube, the left hand's side grasp in the
+handover), which the scripted experts (`demos/experts.py`, 50/50 on every task) read too. What differs is who executes it:
 here a person-like operator moving its wrist and hand through the teleoperation stack, seeing
 late and slightly wrong, correcting by sight, and closing by touch when it can feel.
 """
@@ -12,16 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from vihateleop_envs.demos.operators.base import Steps, SyntheticOperator
-from vihateleop_envs.demos.operators.grasps import GraspSpec
 from vihateleop_envs.demos.operators.motion import rotvec_to_mat
+from vihateleop_envs.grasping import box_face_axis
 from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
-
-
-def _face_axis(R: np.ndarray) -> np.ndarray:
-    """The horizontal face normal of a (yawed) cube closest to world +y."""
-    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-    candidates = [np.array([np.cos(yaw + k * np.pi / 2), np.sin(yaw + k * np.pi / 2), 0.0]) for k in range(4)]
-    return max(candidates, key=lambda v: v[1])
 
 
 class PegInHoleOperator(SyntheticOperator):
@@ -31,7 +24,6 @@ class PegInHoleOperator(SyntheticOperator):
 
     task = "PegInHole"
     watched = ("tube",)
-    GRASPS = {"tube": ("right", GraspSpec(2 * peg_in_hole.TUBE_RADIUS_M, 0.012, ("if",)))}
     ALIGN_TOLERANCE_M = 0.0008
     MAX_TILT_RAD = np.radians(1.5)
     MAX_ALIGN_MOVES = 8
@@ -66,10 +58,8 @@ class PegInHoleOperator(SyntheticOperator):
         env = self.env
         c = self.config
         hand = self.hands["right"]
-        half = peg_in_hole.TUBE_HALF_LENGTH_M
-        grasp_dz = half - 0.018  # near the top, above the block
-        yield from self.pick("right", "tube", "tube", 2 * peg_in_hole.TUBE_RADIUS_M,
-                             lambda pos, R: pos + R[:, 2] * grasp_dz, (1.0, 0.0, 0.0), lift_m=0.075)  # fmt: skip
+        grasp_dz = self.grasps["tube"].offset_z_m
+        yield from self.pick("tube", "tube", lambda pos, R: pos + R[:, 2] * grasp_dz)  # along the seen tube's axis
         if not self.picked:
             self.give_up("grasp_failed")
             return
@@ -105,14 +95,12 @@ class CubeStackOperator(SyntheticOperator):
 
     task = "CubeStack"
     watched = tuple(f"{name}_cube" for name in cube_stack.CUBES)
-    GRASPS = {"cube": ("right", GraspSpec(2 * cube_stack.CUBE_HALF_M, 0.015))}
 
     def script(self) -> Steps:
-        width = 2 * cube_stack.CUBE_HALF_M
+        width = self.grasps["cube"].width_m
         for below, cube in (("red", "blue"), ("blue", "yellow")):
             _, R = self.view.pose(f"{cube}_cube")
-            yield from self.pick("right", "cube", f"{cube}_cube", width, lambda pos, R: pos + [0.0, 0.0, 0.004],
-                                 _face_axis(R), lift_m=0.12)  # fmt: skip
+            yield from self.pick("cube", f"{cube}_cube", axis_world=box_face_axis(R))
             if not self.picked:
                 self.give_up("grasp_failed")
                 return
@@ -130,14 +118,13 @@ class FruitPlaceOperator(SyntheticOperator):
 
     task = "FruitPlace"
     watched = tuple(fruit_place.FRUITS)
-    GRASPS = {name: ("right", GraspSpec(2 * f["radius_m"], 0.015)) for name, f in fruit_place.FRUITS.items()}
 
     def script(self) -> Steps:
         env = self.env
         basket = self.view.point("basket", [*env.basket_xy, 0.0])
         for fruit in ("orange", "lime"):
             radius = fruit_place.FRUITS[fruit]["radius_m"]
-            yield from self.pick("right", fruit, fruit, 2 * radius, lambda pos, R: pos, (0.0, 1.0, 0.0), lift_m=0.14)
+            yield from self.pick(fruit, fruit)
             if not self.picked:
                 self.give_up("grasp_failed")
                 return
@@ -155,19 +142,13 @@ class BimanualHandoverOperator(SyntheticOperator):
 
     task = "BimanualHandover"
     watched = ("container",)
-    GRASPS = {
-        "top": ("right", GraspSpec(2 * bimanual_handover.BOTTLE_RADIUS_M, 0.02)),
-        "side": ("left", GraspSpec(2 * bimanual_handover.BOTTLE_RADIUS_M, 0.02)),
-    }
     HANDOVER_M = (0.5, -0.02)
 
     def script(self) -> Steps:
         c = self.config
         h = bimanual_handover.BOTTLE_HALF_HEIGHT_M
-        width = 2 * bimanual_handover.BOTTLE_RADIUS_M
         right, left = self.hands["right"], self.hands["left"]
-        yield from self.pick("right", "top", "container", width, lambda pos, R: pos + [0.0, 0.0, h - 0.03], (1.0, 0.0, 0.0),
-                             lift_m=0.12)  # fmt: skip
+        yield from self.pick("top", "container")
         if not self.picked:
             self.give_up("grasp_failed")
             return
@@ -175,8 +156,7 @@ class BimanualHandoverOperator(SyntheticOperator):
         handover = np.array([*self.HANDOVER_M, h + 0.12])
         yield from self.move("right", centre=handover - offset, precision_m=0.01, max_speed_m_s=c.carry_speed_m_s)
         yield from self.wait(0.5)
-        yield from self.pick("left", "side", "container", width, lambda pos, R: pos + [0.0, 0.0, -0.035], (1.0, 0.0, 0.0),
-                             approach_world=(0.0, -1.0, 0.0), lift_m=0.0, approach_m=0.1, settle_s=0.6, check_lift=False)  # fmt: skip
+        yield from self.pick("side", "container", approach_m=0.1, settle_s=0.6, check_lift=False)
         yield from self.open_to("right", right.shape.spec.open_m)
         yield from self.move("right", centre=right.centre_m + [0.0, 0.0, 0.1], max_speed_m_s=c.carry_speed_m_s)
         yield from self.move("left", centre=left.centre_m + [0.0, 0.05, 0.03], precision_m=0.01, max_speed_m_s=0.1)
@@ -189,12 +169,10 @@ class EggTransferOperator(SyntheticOperator):
 
     task = "EggTransfer"
     watched = ("egg",)
-    GRASPS = {"egg": ("right", GraspSpec(2 * egg_transfer.EGG_RADII_M[0], 0.004, fragile=True))}
 
     def script(self) -> Steps:
         env = self.env
-        yield from self.pick("right", "egg", "egg", 2 * egg_transfer.EGG_RADII_M[0], lambda pos, R: pos + [0.0, 0.0, 0.002],
-                             (0.0, 1.0, 0.0), lift_m=0.12)  # fmt: skip
+        yield from self.pick("egg", "egg")
         if not self.picked:
             self.give_up("grasp_failed")
             return
@@ -211,12 +189,10 @@ class ChipGraspOperator(SyntheticOperator):
 
     task = "ChipGrasp"
     watched = ("chip",)
-    GRASPS = {"chip": ("right", GraspSpec(2 * chip_grasp.CHIP_HALF_M[1], 0.0015, fragile=True))}
 
     def script(self) -> Steps:
         env = self.env
-        yield from self.pick("right", "chip", "chip", 2 * chip_grasp.CHIP_HALF_M[1], lambda pos, R: pos + [0.0, 0.0, 0.005],
-                             (0.0, 1.0, 0.0), lift_m=0.1)  # fmt: skip
+        yield from self.pick("chip", "chip")
         if not self.picked:
             self.give_up("grasp_failed")
             return
