@@ -205,7 +205,8 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
         targets["offset_to_goal"] = (offset, np.linalg.norm(offset, axis=1) < near_goal_m)
 
     torch.manual_seed(seed)
-    feature_sets = _feature_sets(policy, ViTacDiffusionPolicy(c).eval(), pre, data, held, tuple(recorded["observation.tactile"]["shape"]))
+    grid = tuple(recorded.get("observation.tactile", {}).get("shape", ()))  # only read where the dataset has taxels
+    feature_sets = _feature_sets(policy, ViTacDiffusionPolicy(c).eval(), pre, data, held, grid)
     results: dict[str, Any] = {}
     for target_name, (target, rows) in targets.items():
         t, e, held_test = target[rows], episode[held][rows], test[rows]
