@@ -7,13 +7,15 @@ pinching against the index and middle pads, the pinch axis horizontal; the hand 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import mujoco
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError, ViHaTeleopError
-from vihateleop_envs.kinematics import align_rotation, pinch_posture, solve_arm_ik
+from vihateleop_envs.kinematics import PinchPosture, align_rotation, pinch_posture, solve_arm_ik
 from vihateleop_envs.robot import ArmHand
 
 
@@ -72,6 +74,57 @@ def box_face_axis(R_world_box: np.ndarray) -> np.ndarray:
     return max(candidates, key=lambda v: v[1])
 
 
+def pinch_flange_rotation(axis_flange: np.ndarray, axis_world, approach_world=(0.0, 0.0, -1.0)) -> np.ndarray:
+    """R_world_flange turning a pinch axis (`axis_flange`: the thumb pad normal in the flange frame)
+    onto `axis_world`, with the flange z axis as near `approach_world` as that allows.
+
+    It minimises 1.0 |R a_flange - a_world|^2 + 0.3 |R e_z - d_approach|^2 (`align_rotation`):
+    where the two disagree (a pinch axis not quite perpendicular to the flange z), the pinch axis wins.
+    """
+    axis = np.asarray(axis_world, float) / np.linalg.norm(axis_world)
+    approach = np.asarray(approach_world, float) / np.linalg.norm(approach_world)
+    return align_rotation([(np.asarray(axis_flange, float), axis), (np.array([0.0, 0.0, 1.0]), approach)], [1.0, 0.3])
+
+
+@dataclass(frozen=True)
+class Pinch:
+    """A pinch orientation with its open, closed and release hand postures."""
+
+    R_world_flange: np.ndarray
+    open: PinchPosture
+    closed: PinchPosture
+    release: PinchPosture
+    """Just wider than the object: opening fully swings the fingertips and drags what was placed."""
+
+    @property
+    def reference(self) -> PinchPosture:
+        """The posture whose pinch centre is put on the object: the closed one. The open and
+        release postures share its centre, so thumb and fingers close on the object symmetrically
+        instead of one pushing it against the other."""
+        return self.closed
+
+
+def plan_pinch(
+    posture: Callable[..., PinchPosture], width_m: float, squeeze_m: float, axis_world, approach_world=(0.0, 0.0, -1.0),
+    open_margin_m: float = 0.03, release_margin_m: float = 0.012, fingers: tuple[str, ...] = ("if", "mf"),
+) -> Pinch:  # fmt: skip
+    """The pinch of an object `width_m` wide along `axis_world`: closed `squeeze_m` narrower than
+    the object, open `open_margin_m` and released `release_margin_m` wider, all three centred on
+    the closed posture's pinch centre.
+
+    Args:
+        posture: `(aperture_m, q_init=, fingers=, centre_flange_m=) -> PinchPosture`, the hand
+            solve (`kinematics.pinch_posture` on a model, or a cache of it).
+    """
+    nominal_open = posture(width_m + open_margin_m, fingers=fingers)
+    closed = posture(width_m - squeeze_m, q_init=nominal_open.q_hand, fingers=fingers)
+    centre = closed.centre_flange_m
+    opened = posture(width_m + open_margin_m, q_init=nominal_open.q_hand, fingers=fingers, centre_flange_m=centre)
+    release = posture(width_m + release_margin_m, q_init=closed.q_hand, fingers=fingers, centre_flange_m=centre)
+    R = pinch_flange_rotation(opened.axis_flange, axis_world, approach_world)
+    return Pinch(R_world_flange=R, open=opened, closed=closed, release=release)
+
+
 @dataclass(frozen=True)
 class PinchGraspPlan:
     """Joint vectors (23,) of one arm-hand, in the order they are visited."""
@@ -96,7 +149,8 @@ def plan_pinch_grasp(
     lift_m: float = 0.10,
     q_start: np.ndarray | None = None,
 ) -> PinchGraspPlan:
-    """Waypoints to pinch an object of width `width_m` (along `axis_world`) centred at `centre_m`.
+    """Waypoints to pinch an object of width `width_m` (along `axis_world`) centred at `centre_m`
+    from above (`plan_pinch`), for a scene without an env: approach, descend, close, lift.
 
     Args:
         centre_m: where the pinch centre (midway between the pads) goes, world frame.
@@ -107,18 +161,14 @@ def plan_pinch_grasp(
         GraspPlanningError: when an IK solve does not converge.
     """
     centre = np.asarray(centre_m, dtype=float)
-    axis = np.array(axis_world, dtype=float)  # a copy: the caller's array stays as it was
-    axis /= np.linalg.norm(axis)
     scratch = mujoco.MjData(model)
-    open_pose = pinch_posture(model, robot, width_m + open_margin_m, scratch=scratch)
-    closed_pose = pinch_posture(model, robot, width_m - squeeze_m, q_init=open_pose.q_hand, scratch=scratch)
-    R = align_rotation(
-        [(open_pose.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0]))], [1.0, 0.3]
-    )
+    pinch = plan_pinch(partial(pinch_posture, model, robot, scratch=scratch), width_m, squeeze_m, axis_world,
+                       open_margin_m=open_margin_m)  # fmt: skip
+    R = pinch.R_world_flange
     q = np.asarray(q_start, float).copy() if q_start is not None else robot.home()
 
     def reach(height: float, hand: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
-        flange_target = centre + np.array([0.0, 0.0, height]) - R @ open_pose.centre_flange_m
+        flange_target = centre + np.array([0.0, 0.0, height]) - R @ pinch.reference.centre_flange_m
         seed = np.concatenate([q_seed[:7], hand])
         ik = solve_arm_ik(model, robot, seed, robot.flange_site_id, flange_target, R, scratch=scratch)
         if not ik.success:
@@ -128,10 +178,10 @@ def plan_pinch_grasp(
             )
         return np.concatenate([ik.q_arm, hand])
 
-    pregrasp = reach(approach_height_m, open_pose.q_hand, q)
-    at_object = reach(0.0, open_pose.q_hand, pregrasp)
-    lifted = reach(lift_m, closed_pose.q_hand, at_object)
-    closed = np.concatenate([at_object[:7], closed_pose.q_hand])
+    pregrasp = reach(approach_height_m, pinch.open.q_hand, q)
+    at_object = reach(0.0, pinch.open.q_hand, pregrasp)
+    lifted = reach(lift_m, pinch.closed.q_hand, at_object)
+    closed = np.concatenate([at_object[:7], pinch.closed.q_hand])
     return PinchGraspPlan(pregrasp=pregrasp, open_at_object=at_object, closed=closed, lifted=lifted)
 
 

@@ -16,28 +16,10 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.env import ViHaTeleopEnv
-from vihateleop_envs.grasping import GraspPlanningError, PinchGrasp
-from vihateleop_envs.kinematics import PinchPosture, align_rotation, pinch_posture, solve_arm_ik
+from vihateleop_envs.grasping import GraspPlanningError, Pinch, PinchGrasp, plan_pinch
+from vihateleop_envs.kinematics import PinchPosture, pinch_posture, solve_arm_ik
 
 Actions = Iterator[np.ndarray]
-
-
-@dataclass(frozen=True)
-class Pinch:
-    """A pinch orientation with its open and closed hand postures."""
-
-    R_world_flange: np.ndarray
-    open: PinchPosture
-    closed: PinchPosture
-    release: PinchPosture
-    """Just wider than the object: opening fully swings the fingertips and drags what was placed."""
-
-    @property
-    def reference(self) -> PinchPosture:
-        """The posture whose pinch centre is put on the object: the closed one. The open and
-        release postures share its centre, so thumb and fingers close on the object symmetrically
-        instead of one pushing it against the other."""
-        return self.closed
 
 
 class ArmSkills:
@@ -80,15 +62,8 @@ class ArmSkills:
         self, width_m: float, squeeze_m: float, axis_world, approach_world=(0.0, 0.0, -1.0),
         open_margin_m: float = 0.03, release_margin_m: float = 0.012, fingers: tuple[str, ...] = ("if", "mf"),
     ) -> Pinch:  # fmt: skip
-        axis = np.asarray(axis_world, float) / np.linalg.norm(axis_world)
-        approach = np.asarray(approach_world, float) / np.linalg.norm(approach_world)
-        nominal_open = self.posture(width_m + open_margin_m, fingers=fingers)
-        closed = self.posture(width_m - squeeze_m, q_init=nominal_open.q_hand, fingers=fingers)
-        centre = closed.centre_flange_m
-        opened = self.posture(width_m + open_margin_m, q_init=nominal_open.q_hand, fingers=fingers, centre_flange_m=centre)
-        release = self.posture(width_m + release_margin_m, q_init=closed.q_hand, fingers=fingers, centre_flange_m=centre)
-        R = align_rotation([(opened.axis_flange, axis), (np.array([0.0, 0.0, 1.0]), approach)], [1.0, 0.3])
-        return Pinch(R_world_flange=R, open=opened, closed=closed, release=release)
+        """`grasping.plan_pinch` with this arm's cached posture solves."""
+        return plan_pinch(self.posture, width_m, squeeze_m, axis_world, approach_world, open_margin_m, release_margin_m, fingers)
 
     def pinch_for(self, grasp: PinchGrasp, R_world_object: np.ndarray | None = None) -> Pinch:
         """The pinch of a task's grasp-table entry (`R_world_object`: the box's orientation, for a

@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
-from vihateleop_envs.grasping import PinchGrasp
+from vihateleop_envs.grasping import PinchGrasp, pinch_flange_rotation
 from vihateleop_envs.kinematics import PINCH_FINGERS, align_rotation, pinch_posture
 from vihateleop_envs.robot import ArmHand
 from vihateleop_envs.scene import SceneConfig, build_scene_spec
@@ -257,13 +257,10 @@ class GraspShape:
     def flange_rotation(self, axis_world, approach_world=(0.0, 0.0, -1.0)) -> np.ndarray:
         """R_world_flange putting the rehearsed closed pinch axis along `axis_world` (thumb pad
         to finger pads) with the flange z axis as near `approach_world` as it allows."""
-        axis = np.asarray(axis_world, float) / np.linalg.norm(axis_world)
-        approach = np.asarray(approach_world, float) / np.linalg.norm(approach_world)
         closed = self.shape_for_aperture(self.spec.closed_m)
         t = self.closing
         axis_flange = np.array([np.interp(closed, t.aperture_plan_m, t.axis_flange[:, j]) for j in range(3)])
-        axis_flange /= np.linalg.norm(axis_flange)
-        return align_rotation([(axis_flange, axis), (np.array([0.0, 0.0, 1.0]), approach)], [1.0, 0.3])
+        return pinch_flange_rotation(axis_flange / np.linalg.norm(axis_flange), axis_world, approach_world)
 
     @property
     def hysteresis_m(self) -> float:
