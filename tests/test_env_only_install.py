@@ -29,7 +29,7 @@ SCRIPT = textwrap.dedent(
     sys.meta_path.insert(0, Uninstalled())
     import gymnasium as gym
     import vihateleop_envs
-    from vihateleop_envs.demos import collect
+    from vihateleop_envs.demos import collect, recording
     from vihateleop_envs.demos.convert import main as convert_main
     from vihateleop_envs.demos.format import read_episode
 
@@ -37,7 +37,7 @@ SCRIPT = textwrap.dedent(
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(env.unwrapped.home_targets())
     out = sys.argv[1]
-    collect._env("ChipGrasp", False).max_episode_steps = 15
+    recording.worker_env("ChipGrasp", False).max_episode_steps = 15
     rows = {{}}
     for source in ("expert", "operator"):
         summary = collect.collect("ChipGrasp", 1, f"{{out}}/{{source}}", source=source, progress=False)

@@ -9,6 +9,7 @@ import pytest
 
 import vihateleop_envs
 from vihateleop_envs.demos import collect as collect_mod
+from vihateleop_envs.demos import recording
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.format import episode_path, list_episodes, read_episode
 from vihateleop_envs.errors import ConfigError
@@ -32,15 +33,15 @@ def test_a_short_expert_collection_gives_valid_successful_episodes(tmp_path, tas
 
 def _short_episodes(monkeypatch):
     """Cap episodes at 1 s (20 steps) so that these tests stay quick; the expert does not finish."""
-    monkeypatch.setattr(collect_mod, "_worker_envs", {})  # a private env cache, dropped afterwards
-    original = collect_mod._env
+    monkeypatch.setattr(recording, "_worker_envs", {})  # a private env cache, dropped afterwards
+    original = recording.worker_env
 
     def short_env(task, render):
         env = original(task, render)
         env.max_episode_steps = 20
         return env
 
-    monkeypatch.setattr(collect_mod, "_env", short_env)
+    monkeypatch.setattr(recording, "worker_env", short_env)
 
 
 def test_resume_and_corrupt_episode_recovery(tmp_path, monkeypatch, caplog):

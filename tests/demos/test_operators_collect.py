@@ -11,6 +11,7 @@ import pytest
 
 import vihateleop_envs
 from vihateleop_envs.demos import collect as collect_mod
+from vihateleop_envs.demos import recording
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.format import episode_path, read_episode
 from vihateleop_envs.demos.operators import session_config
@@ -27,16 +28,16 @@ CAP = {"steps": 40}
 def capped():
     """Episodes capped at CAP["steps"] control steps; envs and sessions private to this module."""
     patch = pytest.MonkeyPatch()
-    patch.setattr(collect_mod, "_worker_envs", {})
-    patch.setattr(collect_mod, "_worker_sessions", {})
-    original = collect_mod._env
+    patch.setattr(recording, "_worker_envs", {})
+    patch.setattr(recording, "_worker_sessions", {})
+    original = recording.worker_env
 
     def capped_env(task, render):
         env = original(task, render)
         env.max_episode_steps = CAP["steps"]
         return env
 
-    patch.setattr(collect_mod, "_env", capped_env)
+    patch.setattr(recording, "worker_env", capped_env)
     yield CAP
     patch.undo()
 

@@ -10,7 +10,6 @@ posture comes from `pinch_posture` for the aperture wanted.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np

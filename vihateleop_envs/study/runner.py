@@ -75,7 +75,7 @@ def trial_settings(protocol: StudyProtocol, condition: str) -> tuple[bool, str]:
 
 def run_synthetic_trial(protocol: dict[str, Any], participant: dict[str, Any], trial: dict[str, Any], demo: str) -> dict[str, Any]:
     """One trial by a synthetic participant (picklable arguments: it runs in worker processes)."""
-    from vihateleop_envs.demos.collect import run_operator_episode
+    from vihateleop_envs.demos.recording import run_operator_episode
 
     proto = StudyProtocol.from_dict(protocol)
     haptics, parallel = trial_settings(proto, trial["condition"])
@@ -86,7 +86,7 @@ def run_synthetic_trial(protocol: dict[str, Any], participant: dict[str, Any], t
 
 
 def _trial_row(row: dict[str, Any]) -> dict[str, Any]:
-    """A trial's result from its episode's summary row (`demos.collect.episode_row`)."""
+    """A trial's result from its episode's summary row (`demos.recording.episode_row`)."""
     stacked = row["progress"].get("stacked")
     return {"success": row["success"], "completion_time_s": row["completion_time_s"], "failure": row["failure"],
             "n_steps": row["n_steps"], "stacked": None if stacked is None else int(stacked), "wall_s": row["wall_s"]}  # fmt: skip
@@ -99,7 +99,7 @@ def run_human_trial(protocol: StudyProtocol, trial: Trial, demo: Path, station: 
     import gymnasium as gym
 
     import vihateleop_envs
-    from vihateleop_envs.demos.collect import episode_row
+    from vihateleop_envs.demos.recording import episode_row
     from vihateleop_envs.demos.format import write_episode
     from vihateleop_envs.demos.operators import OPERATOR_SESSION
     from vihateleop_envs.demos.recorder import EpisodeRecorder

@@ -33,7 +33,7 @@ import numpy as np
 
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.grasping import PinchGrasp, pinch_flange_rotation
-from vihateleop_envs.kinematics import PINCH_FINGERS, align_rotation, pinch_posture
+from vihateleop_envs.kinematics import PINCH_FINGERS, pinch_posture
 from vihateleop_envs.robot import ArmHand
 from vihateleop_envs.scene import SceneConfig, build_scene_spec
 from vihateleop_envs.teleop.hand_model import DEFAULT_WRIST_OFFSET_M, LeapHandModel
