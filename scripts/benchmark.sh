@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
-#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  CONFIG=configs/policy/cpu-small.yaml
+#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  CONFIG=configs/policy/cpu-small.yaml
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
-# same EPISODES episodes (seeds 1000..); the comparison treats training runs as the units
-# (evaluate.py --compare with comma-separated runs); learning curves of the first seed's runs on
+# same EPISODES episodes (seeds 1000..) as soon as its seed is trained (so that finished seeds can
+# be committed while the next trains); the comparison treats training runs as the units
+# (evaluate.py --compare with comma-separated runs); with TOUCH_OFF=1 the first-seed
+# visual-tactile policy again with its pads reading no deformation (ablation/); the paired
+# outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves of the first seed's runs on
 # 20 diagnostic episodes (seeds 5000-5019) in curves/; VIDEOS rollout videos of each first-seed
 # policy (their own short evaluation, since rendering the visual meshes costs more than the
 # simulation). Every stage resumes where it stopped.
@@ -19,6 +22,7 @@ seeds=(${SEEDS:-0 1 2})
 epochs="${EPOCHS:-40}"
 episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
+touch_off="${TOUCH_OFF:-1}"
 config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"
 mkdir -p logs
@@ -35,27 +39,45 @@ for task in ${tasks[@]}; do
   results="results/benchmark/${tag}"
   .venv/bin/vihateleop-collect --task "$task" --episodes 50 --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null
   [ -f "$data/meta/info.json" ] || .venv/bin/vihateleop-convert "$raw" "$data" --only-success > /dev/null
+  vision=(); tactile=()
   for seed in "${seeds[@]}"; do
     for modality in vision visual_tactile; do
       run="runs/${tag}_${modality}_s${seed}"
+      [ -f "$results/${modality}_s${seed}.json" ] && continue  # evaluated (and committable) already
       resume=""; [ -f "$run/checkpoints/last" ] && resume="--resume"
       .venv/bin/python train.py --dataset "$data" --modality "$modality" --config "$config" --out "$run" \
         --epochs "$epochs" --seed "$seed" $resume > "logs/train_${tag}_${modality}_s${seed}.log" 2>&1 &
     done
     wait  # both modalities of a seed side by side, one core each
-  done
-  vision=(); tactile=()
-  for seed in "${seeds[@]}"; do
     for modality in vision visual_tactile; do
-      .venv/bin/python -m vihateleop_policy.export "runs/${tag}_${modality}_s${seed}" "$results/policies/${modality}_s${seed}" > /dev/null
+      policy="$results/policies/${modality}_s${seed}"
+      if [ ! -f "$results/${modality}_s${seed}.json" ]; then
+        .venv/bin/python -m vihateleop_policy.export "runs/${tag}_${modality}_s${seed}" "$policy" > /dev/null
+        # each seed's reports as soon as it is trained: a policy and its report can be committed
+        # before the next seed's training starts (the comparison below reuses them)
+        .venv/bin/python evaluate.py --policy "$policy" --episodes "$episodes" --seed 1000 --workers 2 \
+          --out "$results/${modality}_s${seed}.json" > /dev/null
+      fi
     done
     vision+=("$results/policies/vision_s${seed}"); tactile+=("$results/policies/visual_tactile_s${seed}")
   done
   join() { local IFS=,; echo "$*"; }
   .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
     --episodes "$episodes" --seed 1000 --workers 2 --out "$results"
-  .venv/bin/vihateleop-curve "runs/${tag}_vision_s${seeds[0]}" "runs/${tag}_visual_tactile_s${seeds[0]}" \
-    --episodes 20 --seed 5000 --workers 2 --every 4 --out "$results/curves"
+  if [ "$touch_off" = 1 ]; then  # the visual-tactile policy's own ablation: its pads read no deformation
+    ablation="$results/ablation/visual_tactile_s${seeds[0]}_touch_off.json"
+    .venv/bin/python evaluate.py --policy "$results/policies/visual_tactile_s${seeds[0]}" --touch-off --episodes "$episodes" \
+      --seed 1000 --workers 2 --out "$ablation" > /dev/null
+    .venv/bin/python -m vihateleop_policy.outcomes "$results" --extra "$ablation" > /dev/null
+  else
+    .venv/bin/python -m vihateleop_policy.outcomes "$results" > /dev/null
+  fi
+  if [ -d "runs/${tag}_vision_s${seeds[0]}/checkpoints" ] && [ -d "runs/${tag}_visual_tactile_s${seeds[0]}/checkpoints" ]; then
+    .venv/bin/vihateleop-curve "runs/${tag}_vision_s${seeds[0]}" "runs/${tag}_visual_tactile_s${seeds[0]}" \
+      --episodes 20 --seed 5000 --workers 2 --every 4 --out "$results/curves"
+  else
+    echo "benchmark.sh: no curves for $tag (the first seed's training runs, with their intermediate checkpoints, are not on this machine)" >&2
+  fi
   if [ "$videos" -gt 0 ]; then
     for modality in vision visual_tactile; do
       .venv/bin/python evaluate.py --policy "$results/policies/${modality}_s${seeds[0]}" --episodes "$videos" --seed 1000 \
