@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
 
 import mujoco
 import numpy as np
@@ -150,7 +149,12 @@ def plan_pinch_grasp(
     q_start: np.ndarray | None = None,
 ) -> PinchGraspPlan:
     """Waypoints to pinch an object of width `width_m` (along `axis_world`) centred at `centre_m`
-    from above (`plan_pinch`), for a scene without an env: approach, descend, close, lift.
+    from above, for a scene without an env: approach, descend, close, lift.
+
+    Unlike `plan_pinch`, the open posture is the free one and its pinch centre is the one put on
+    the object (the closed hand's centre then lands a few millimetres off): the scene, sensor and
+    task tests that grasp with it were tuned to that, and a centred open posture changes which of
+    their grasps hold.
 
     Args:
         centre_m: where the pinch centre (midway between the pads) goes, world frame.
@@ -162,13 +166,13 @@ def plan_pinch_grasp(
     """
     centre = np.asarray(centre_m, dtype=float)
     scratch = mujoco.MjData(model)
-    pinch = plan_pinch(partial(pinch_posture, model, robot, scratch=scratch), width_m, squeeze_m, axis_world,
-                       open_margin_m=open_margin_m)  # fmt: skip
-    R = pinch.R_world_flange
+    open_pose = pinch_posture(model, robot, width_m + open_margin_m, scratch=scratch)
+    closed_pose = pinch_posture(model, robot, width_m - squeeze_m, q_init=open_pose.q_hand, scratch=scratch)
+    R = pinch_flange_rotation(open_pose.axis_flange, axis_world)
     q = np.asarray(q_start, float).copy() if q_start is not None else robot.home()
 
     def reach(height: float, hand: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
-        flange_target = centre + np.array([0.0, 0.0, height]) - R @ pinch.reference.centre_flange_m
+        flange_target = centre + np.array([0.0, 0.0, height]) - R @ open_pose.centre_flange_m
         seed = np.concatenate([q_seed[:7], hand])
         ik = solve_arm_ik(model, robot, seed, robot.flange_site_id, flange_target, R, scratch=scratch)
         if not ik.success:
@@ -178,10 +182,10 @@ def plan_pinch_grasp(
             )
         return np.concatenate([ik.q_arm, hand])
 
-    pregrasp = reach(approach_height_m, pinch.open.q_hand, q)
-    at_object = reach(0.0, pinch.open.q_hand, pregrasp)
-    lifted = reach(lift_m, pinch.closed.q_hand, at_object)
-    closed = np.concatenate([at_object[:7], pinch.closed.q_hand])
+    pregrasp = reach(approach_height_m, open_pose.q_hand, q)
+    at_object = reach(0.0, open_pose.q_hand, pregrasp)
+    lifted = reach(lift_m, closed_pose.q_hand, at_object)
+    closed = np.concatenate([at_object[:7], closed_pose.q_hand])
     return PinchGraspPlan(pregrasp=pregrasp, open_at_object=at_object, closed=closed, lifted=lifted)
 
 
