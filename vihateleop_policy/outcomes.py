@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from vihateleop_envs.files import save_figure_atomic, write_text_atomic
+from vihateleop_policy.report import write_json
 
 SUCCESS = "success"
 
@@ -118,15 +119,11 @@ def markdown(result: dict[str, Any]) -> str:
     for entry in result["per_seed"]:
         names = " vs ".join(Path(run).name for run in entry["runs"])
         parts += [f"## {names}", "", markdown_crosstab(_table(entry["table"]), labels), ""]
-    parts += ["## Outcome counts per run", "", "| run | " + " | ".join(_order(_all_outcomes(result))) + " |",
-              "|" + " --- |" * (len(_all_outcomes(result)) + 1)]  # fmt: skip
+    outcomes = _order({o for counts in result["counts"].values() for o in counts})
+    parts += ["## Outcome counts per run", "", "| run | " + " | ".join(outcomes) + " |", "|" + " --- |" * (len(outcomes) + 1)]
     for name, counts in result["counts"].items():
-        parts.append(f"| {name} | " + " | ".join(str(counts.get(o, 0)) for o in _order(_all_outcomes(result))) + " |")
+        parts.append(f"| {name} | " + " | ".join(str(counts.get(o, 0)) for o in outcomes) + " |")
     return "\n".join(parts) + "\n"
-
-
-def _all_outcomes(result: dict[str, Any]) -> set[str]:
-    return {o for counts in result["counts"].values() for o in counts}
 
 
 def force_plot(path: Path, result: dict[str, Any], break_force_n: float | None) -> Path:
@@ -163,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from vihateleop_envs.tasks import task_class
 
-    write_text_atomic(args.folder / "outcomes.json", json.dumps(result, indent=2))
+    write_json(args.folder / "outcomes.json", result)
     write_text_atomic(args.folder / "outcomes.md", markdown(result))
     force_plot(args.folder / "forces.png", result, getattr(task_class(result["task"]), "break_force_n", None))
     print(markdown(result))

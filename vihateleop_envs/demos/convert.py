@@ -201,7 +201,7 @@ def convert(
         shutil.rmtree(stale)
     staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
     try:
-        frames, seeds, sources = _write_dataset(staging, repo_id, kept, lerobot_features(first, with_images), raw_dir.name, progress)
+        frames, seeds, sources = _write_dataset(staging, repo_id, kept, first, lerobot_features(first, with_images), raw_dir.name, progress)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
@@ -211,16 +211,15 @@ def convert(
     return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
 
 
-def _write_dataset(root: Path, repo_id: str, kept: list[Path], features: dict[str, dict[str, Any]], name: str,
+def _write_dataset(root: Path, repo_id: str, kept: list[Path], first: Episode, features: dict[str, dict[str, Any]], name: str,
                    progress: bool) -> tuple[int, list[int], list[str]]:  # fmt: skip
-    """The kept episodes as a LeRobot dataset at `root`, at the first one's control rate; returns
-    (frames, episode seeds, episode sources)."""
+    """The kept episodes as a LeRobot dataset at `root`, at the control rate of the first of them
+    (`first`, already read); returns (frames, episode seeds, episode sources)."""
     import datasets as hf_datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
 
     hf_datasets.disable_progress_bars()
-    first = read_episode(kept[0])
     description = task_description(first.meta["task"])
     control_dt_s = float(first.meta["control_dt_s"])
     robot_type = "fr3_leap_bimanual" if first.arrays["action"].shape[1] == 46 else "fr3_leap"
