@@ -234,6 +234,30 @@ class ViHaTeleopEnv(gym.Env):
         self.model.body_quat[bid] = np.asarray(quat_wxyz, float) / np.linalg.norm(quat_wxyz)
         mujoco.mj_kinematics(self.model, self.data)
 
+    def resize_box(self, geom: str, half_m, pos_m=None) -> None:
+        """Give a box geom new half-sizes (and optionally a new position in its body frame) by
+        editing the model, with its bounding sphere and box; call from `_reset_objects`. The
+        geom's mass and inertia stay as compiled."""
+        gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
+        if gid < 0:
+            raise ConfigError(f"geom {geom!r} does not exist")
+        if self.model.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
+            raise ConfigError(f"geom {geom!r} is not a box")
+        half = np.asarray(half_m, float)
+        if half.shape != (3,) or not np.all(half > 0):
+            raise ConfigError(f"a box needs three positive half-sizes, got {half_m!r}")
+        self.model.geom_size[gid] = half
+        self.model.geom_aabb[gid, 3:] = half
+        self.model.geom_rbound[gid] = float(np.linalg.norm(half))
+        if pos_m is not None:
+            self.model.geom_pos[gid] = pos_m
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def episode_grasp(self, name: str) -> PinchGrasp:
+        """The grasp-table entry `name` for this episode's object: the table's, unless the task
+        varies the object's size between episodes (then its width is this episode's)."""
+        return self.grasps[name]
+
     def object_speed(self, name: str) -> float:
         """Linear speed (m/s) of a free object, from its free joint."""
         dof = self.model.joint(name).dofadr[0]

@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 from scene_helpers import drive, env_pinch_grasp
 
 import vihateleop_envs
-from vihateleop_envs.errors import InvalidActionError
+from vihateleop_envs.errors import ConfigError, InvalidActionError
 from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
 
 TASKS = sorted(vihateleop_envs.TASKS)
@@ -197,6 +197,53 @@ def test_chip_lying_on_the_table_is_dropped_and_one_standing_in_its_stand_is_not
     env.set_object_pose("chip", [0.4, 0.2, chip_grasp.CHIP_HALF_M[1] + 1e-3], lying_flat)
     info = drive(env, env.home_targets(), env.home_targets(), 0.5)
     assert info["failure"] == "dropped" and not info["is_success"] and not info["broken"]
+
+
+def test_a_varied_chip_is_drawn_per_episode_and_stands_in_a_slot_that_follows_it():
+    env = make("ChipGraspVaried")
+    low, high = type(env).chip_thickness_range_m
+    thicknesses = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        t = env.chip_thickness_m
+        thicknesses.append(t)
+        assert low <= t <= high
+        assert env.model.geom("chip").size[1] == pytest.approx(t / 2)
+        assert env.episode_grasp("chip").width_m == t and env.grasps["chip"].width_m == 2 * chip_grasp.CHIP_HALF_M[1]
+        for wall, sign in (("chip_stand_wall0", 1), ("chip_stand_wall1", -1)):
+            inner_face = sign * env.model.geom(wall).pos[1] - env.model.geom(wall).size[1]
+            assert inner_face == pytest.approx(t / 2 + chip_grasp.SLOT_CLEARANCE_M)
+        info = drive(env, env.home_targets(), env.home_targets(), 0.5, stop_when_done=False)
+        _, R = env.object_pose("chip")
+        assert info["failure"] is None and R[2, 2] > np.cos(np.radians(5)), f"a {t * 1e3:.2f} mm chip should stand upright in its slot"
+    assert max(thicknesses) - min(thicknesses) > 0.3 * (high - low)
+    env.reset(seed=3)
+    again = env.chip_thickness_m
+    env.reset(seed=3)
+    assert env.chip_thickness_m == again == thicknesses[3]
+    with pytest.raises(ConfigError, match="positive half-sizes"):
+        env.resize_box("chip", (0.025, 0.0, 0.025))
+    fixed = make("ChipGrasp")
+    for seed in range(3):
+        fixed.reset(seed=seed)
+        assert fixed.chip_thickness_m == fixed.episode_grasp("chip").width_m == 2 * chip_grasp.CHIP_HALF_M[1]
+
+
+@pytest.mark.slow
+def test_closing_to_the_usual_chip_drops_a_thin_chip_that_closing_on_its_own_width_lifts():
+    env = make("ChipGraspVaried")
+
+    def thin(seed: int) -> bool:
+        env.reset(seed=seed)
+        return env.chip_thickness_m < 0.0013
+
+    seed = next(s for s in range(200) if thin(s))
+    usual = env.grasps["chip"]
+    info = env_pinch_grasp(env, "chip", usual.width_m, usual.squeeze_m, centre_dz_m=usual.offset_z_m)
+    assert env.object_pose("chip")[0][2] < 0.06 and not info["broken"], "the usual closure should not hold a 1 mm chip"
+    env.reset(seed=seed)
+    info = env_pinch_grasp(env, "chip", env.chip_thickness_m, usual.squeeze_m, centre_dz_m=usual.offset_z_m)
+    assert env.object_pose("chip")[0][2] > 0.1 and not info["broken"], "closing on the chip's own width should lift it"
 
 
 @pytest.mark.slow

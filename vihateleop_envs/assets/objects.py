@@ -133,16 +133,23 @@ def add_ring_container(
     return body
 
 
+SLOT_STAND_BASE_M = 0.006
+"""Thickness of a slot stand's base plate."""
+SLOT_STAND_WALL_M = 0.008
+"""Thickness of a slot stand's walls."""
+
+
 def add_slot_stand(
     spec: mujoco.MjSpec, name: str, pos, slot_half_width_m: float, slot_half_length_m: float, height_m: float,
-    wall_m: float = 0.008, rgba=(0.3, 0.3, 0.35, 1.0),
+    wall_m: float = SLOT_STAND_WALL_M, rgba=(0.3, 0.3, 0.35, 1.0),
 ) -> mujoco.MjsBody:  # fmt: skip
     """A static stand holding a thin object upright in a slot along x (the chip stand).
 
-    Base plate (top at z = pos.z + 0.006) and two walls either side of the slot (gap along y).
+    Base plate (top at z = pos.z + `SLOT_STAND_BASE_M`) and two walls `{name}_wall0` (+y) and
+    `{name}_wall1` (-y) either side of the slot.
     """
     body = spec.worldbody.add_body(name=name, pos=pos)
-    base = 0.006
+    base = SLOT_STAND_BASE_M
     _geom(body, f"{name}_base", type=mujoco.mjtGeom.mjGEOM_BOX, size=[slot_half_length_m + 0.01, slot_half_width_m + wall_m + 0.01, base / 2],
           pos=[0, 0, base / 2], rgba=rgba)  # fmt: skip
     for j, sign in enumerate((1, -1)):

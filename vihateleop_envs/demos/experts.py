@@ -171,7 +171,7 @@ class ChipGraspExpert(ScriptedExpert):
     def script(self):
         env = self.env
         arm = ArmSkills(env)
-        grasp = env.grasps["chip"]
+        grasp = env.episode_grasp("chip")
         pinch = arm.pinch_for(grasp)
         yield from arm.pick("chip", pinch, grasp_offset_m=(0, 0, grasp.offset_z_m), lift_m=grasp.lift_m)
         drop = np.array([*env.container_xy, chip_grasp.CONTAINER_WALL_M + chip_grasp.CONTAINER_HEIGHT_M + chip_grasp.CHIP_HALF_M[2] + 0.01])
@@ -180,7 +180,17 @@ class ChipGraspExpert(ScriptedExpert):
         yield from arm.hold(2.0)
 
 
-EXPERTS: dict[str, type[ScriptedExpert]] = {cls.task: cls for cls in ScriptedExpert.__subclasses__()}
+class ChipGraspVariedExpert(ChipGraspExpert):
+    """The chip expert, pinching this episode's chip (it knows the thickness)."""
+
+    task = "ChipGraspVaried"
+
+
+def _subclasses(cls: type) -> list[type]:
+    return [sub for direct in cls.__subclasses__() for sub in (direct, *_subclasses(direct))]
+
+
+EXPERTS: dict[str, type[ScriptedExpert]] = {cls.task: cls for cls in _subclasses(ScriptedExpert)}
 """Task name -> its expert (every `ScriptedExpert` subclass in this module, by its `task`)."""
 
 

@@ -138,7 +138,7 @@ class GraspSkills:
             lateral = self.rng.uniform(-c.approach_offset_m, c.approach_offset_m, 3)
             lateral -= (lateral @ approach_dir) * approach_dir
             above = centre - approach_dir * height + lateral
-            seen_width = self.view.width(obj, width_m)
+            seen_width = self.view.width(obj, self.env.episode_grasp(grasp).width_m)
             widest = float(np.max(shape.closing.aperture_robot_m))
             open_m = min(seen_width + shape.spec.open_margin_m, widest)
             if hand.preshape < 1.0:  # form the pinch small on the way, then open it to size

@@ -203,5 +203,16 @@ class ChipGraspOperator(SyntheticOperator):
         yield from self.wait(3.0)
 
 
-OPERATORS: dict[str, type[SyntheticOperator]] = {cls.task: cls for cls in SyntheticOperator.__subclasses__() if cls.task}
+class ChipGraspVariedOperator(ChipGraspOperator):
+    """The chip operator on chips of different thickness: it sees this episode's chip (with its
+    usual error in judging sizes) and, with haptics on, closes until it feels it."""
+
+    task = "ChipGraspVaried"
+
+
+def _subclasses(cls: type) -> list[type]:
+    return [sub for direct in cls.__subclasses__() for sub in (direct, *_subclasses(direct))]
+
+
+OPERATORS: dict[str, type[SyntheticOperator]] = {cls.task: cls for cls in _subclasses(SyntheticOperator) if cls.task}
 """Task name -> its operator (every `SyntheticOperator` subclass, by its `task`)."""
