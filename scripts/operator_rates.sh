@@ -2,12 +2,13 @@
 # Measures the synthetic operators through the full teleop stack: per task 50 episodes (seeds
 # 0-49) with haptics on and 50 with haptics off, 2 workers. Writes
 # datasets/raw/<task>_operator_haptics{,_off}/ (episodes, summary.json) and
-# results/operator_success.{json,md}. EPISODES=<n> for a shorter run, TASKS="A B" for a subset.
+# results/operator_success.{json,md}. EPISODES=<n> for a shorter run, TASKS="A B" for a subset (its
+# rows replace those tasks' rows in the committed results, the other tasks' rows are kept).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 episodes="${EPISODES:-50}"
 workers="${WORKERS:-2}"
-tasks="${TASKS:-PegInHole CubeStack FruitPlace BimanualHandover EggTransfer ChipGrasp}"
+tasks="${TASKS:-PegInHole CubeStack FruitPlace BimanualHandover EggTransfer ChipGrasp ChipGraspVaried}"
 for task in $tasks; do
   for haptics in on off; do
     out="datasets/raw/${task}_operator_haptics"
@@ -27,7 +28,13 @@ from vihateleop_envs.demos.operators import OPERATOR_SESSION, OperatorConfig
 from vihateleop_envs.stats import mcnemar_exact, wilson_interval
 
 episodes, workers, tasks = int(os.environ["EPISODES"]), int(os.environ["WORKERS"]), os.environ["TASKS"].split()
-commands, rows, md = [], {}, []
+results = pathlib.Path("results/operator_success.json")
+previous = json.loads(results.read_text()) if results.is_file() else {}
+if previous and previous.get("seeds") != f"0-{episodes - 1}":
+    previous = {}  # other episode counts are not one table
+commands = [c for c in previous.get("commands", []) if c.split("--task ")[1].split()[0] not in tasks]
+rows = {t: r for t, r in previous.get("tasks", {}).items() if t not in tasks}
+md = []
 expert = {}
 if pathlib.Path("results/expert_success.json").is_file():
     expert = json.loads(pathlib.Path("results/expert_success.json").read_text())["tasks"]
@@ -55,8 +62,6 @@ def condition(folder: pathlib.Path) -> tuple[dict, list[bool]]:
     return out, [bool(r["success"]) for r in detail]
 
 
-md.append("| task | haptics on | haptics off | time on (s) | time off (s) | failures on | failures off | McNemar p | expert |")
-md.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for task in tasks:
     result, outcomes = {}, {}
     for name, suffix, flag in (("haptics_on", "", "on"), ("haptics_off", "_off", "off")):
@@ -70,6 +75,9 @@ for task in tasks:
                         "only_off": int(sum(b and not a for a, b in zip(on, off))), "neither": int(sum(not a and not b for a, b in zip(on, off))),
                         "mcnemar_exact_p": float(f"{test.p_value:.4g}")}
     rows[task] = result
+md.append("| task | haptics on | haptics off | time on (s) | time off (s) | failures on | failures off | McNemar p | expert |")
+md.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+for task, result in rows.items():
     a, b = result["haptics_on"], result["haptics_off"]
     fmt = lambda r: f"{r['successes']}/{r['episodes']} ({100 * r['success_rate']:.0f} %)"  # noqa: E731
     reasons = lambda r: ", ".join(f"{k} {v}" for k, v in r["failure_reasons"].items()) or "-"  # noqa: E731
@@ -86,8 +94,8 @@ out = {
                 "workspace_high_m": list(OPERATOR_SESSION.arm.workspace.high_m)},
     "tasks": rows,
 }
-pathlib.Path("results").mkdir(exist_ok=True)
-pathlib.Path("results/operator_success.json").write_text(json.dumps(out, indent=2))
+results.parent.mkdir(exist_ok=True)
+results.write_text(json.dumps(out, indent=2))
 header = [
     "# Synthetic operators through the teleop stack: success with and without haptics",
     "",
