@@ -1,0 +1,161 @@
+"""One policy episode step by step: forces, touch, where the hand is against the object, chunk starts.
+
+    python -m vihateleop_policy.trace --policy results/benchmark/ChipGrasp_operator/policies/visual_tactile_s0 \\
+        --seed 1001 --out results/benchmark/ChipGrasp_operator/traces [--task T] [--touch-off]
+        [--action-steps N] [--inference-steps N] [--max-steps N]
+
+Replays episode `seed` as `evaluate.py` ran it (one noise stream per episode, seeded by its seed)
+and records every control step. It is the report's episode up to float rounding: a report's
+batches of `workers` episodes round differently from this batch of one, so forces can differ in
+the third decimal and, rarely, an outcome. Writes `<out>/<policy name>_<seed>.npz` and `.png`:
+
+- `step`, `time_s` (T,); `chunk_start` (T,) bool: a new action chunk was sampled for this step;
+- `action`, `qpos` (T, A): joint targets and the joints they reached, rad;
+- `pad_force_n` (T, P): normal force on each tactile pad; `tactile_mm` (T, P): the pad's summed
+  deformation map as the policy observes it;
+- `finger_force_n` (T, 4), `peak_finger_force_n` (T,): on the fragile object (fragile tasks only;
+  the peak is the episode's so far, over every physics step, so a break shows as its jump);
+- `pinch_m`, `object_m` (T, 3): the right hand's pinch point and the task's first privileged body
+  (the object it handles), world frame;
+- `reward_<term>` (T,): the dense reward terms.
+
+The plot stacks the forces (with the break force), the touch, and the pinch point's offset from
+the object (x, y, z, mm), chunk starts marked. The printed line says how the episode ended.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic
+from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
+
+
+def trace_episode(policy: str | Path, task: str, seed: int, settings: RolloutSettings = RolloutSettings(),
+                  max_steps: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:  # fmt: skip
+    """Arrays of one episode (module docstring) and how it ended (`success`, `failure`, `n_steps`)."""
+    import gymnasium as gym
+    import torch
+
+    import vihateleop_envs
+
+    torch.set_num_threads(1)
+    runner = PolicyRunner(policy, 1, settings=settings)
+    kwargs = {"include_privileged_state": True} if runner.policy.config.privileged_state else {}
+    env = gym.make(vihateleop_envs.env_id(task), **({"max_episode_steps": max_steps} if max_steps else {}), **kwargs)
+    base = env.unwrapped
+    obj = base.privileged_bodies[0] if base.privileged_bodies else None
+    fragile = hasattr(base, "fragile_body")
+    obs, _ = env.reset(seed=seed)
+    runner.reset([seed])
+    rows: dict[str, list] = {}
+    info: dict[str, Any] = {}
+    terminated = truncated = False
+    step = 0
+    while not (terminated or truncated):
+        chunk_start = not runner.policy._queues["action"]
+        action = runner.act({key: value[None] for key, value in obs.items()})[0]
+        obs, _, terminated, truncated, info = env.step(action)
+        row = {
+            "step": step, "time_s": (step + 1) * base.control_dt_s, "chunk_start": chunk_start, "action": action,
+            "qpos": np.concatenate([base.data.qpos[r.qpos_adr] for r in base.robots]),
+            "pad_force_n": info["pad_force_n"], "tactile_mm": obs["tactile"].reshape(len(obs["tactile"]), -1).sum(1),
+            "pinch_m": base.pinch_point(), "object_m": base.object_pose(obj)[0] if obj else np.full(3, np.nan),
+        }  # fmt: skip
+        if fragile:
+            row |= {"finger_force_n": info["finger_force_n"], "peak_finger_force_n": info["peak_finger_force_n"]}
+        row |= {f"reward_{key}": value for key, value in info.get("reward_terms", {}).items()}
+        for key, value in row.items():
+            rows.setdefault(key, []).append(np.copy(value))
+        step += 1
+    env.close()
+    arrays = {key: np.stack(values) for key, values in rows.items()}
+    ending = {"success": bool(info.get("is_success", False)), "failure": info.get("failure") or info.get("truncation_reason"),
+              "n_steps": step}  # fmt: skip
+    if fragile:
+        ending["break_force_n"] = float(type(base).break_force_n)
+    return arrays, ending
+
+
+def plot_trace(arrays: dict[str, np.ndarray], ending: dict[str, Any], title: str):
+    """Forces, touch and the pinch-object offset against time, chunk starts as faint lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = arrays["time_s"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    force = axes[0]
+    if "finger_force_n" in arrays:
+        for k, name in enumerate(("thumb", "index", "middle", "ring")):
+            force.plot(t, arrays["finger_force_n"][:, k], label=name, lw=1)
+        force.plot(t, arrays["peak_finger_force_n"], "k:", lw=1, label="peak so far")
+        force.axhline(ending["break_force_n"], color="r", lw=1, ls="--", label="break force")
+        force.set_ylabel("finger force on object (N)")
+    else:
+        for k in range(arrays["pad_force_n"].shape[1]):
+            force.plot(t, arrays["pad_force_n"][:, k], label=f"pad {k}", lw=1)
+        force.set_ylabel("pad force (N)")
+    force.legend(fontsize=7, ncol=3)
+    pads = ("thumb", "index", "middle")
+    for k in range(arrays["tactile_mm"].shape[1]):
+        axes[1].plot(t, arrays["tactile_mm"][:, k], label=pads[k % 3] + ("" if k < 3 else " (left)"), lw=1)
+    axes[1].set_ylabel("summed deformation (mm)")
+    axes[1].legend(fontsize=7, ncol=3)
+    offset_mm = 1e3 * (arrays["pinch_m"] - arrays["object_m"])
+    for k, axis in enumerate("xyz"):
+        axes[2].plot(t, offset_mm[:, k], label=f"pinch - object, {axis}", lw=1)
+    axes[2].set_ylabel("offset (mm)")
+    axes[2].set_ylim(-60, 60)
+    axes[2].legend(fontsize=7, ncol=3)
+    axes[2].set_xlabel("time (s)")
+    for ax in axes:
+        for s in t[arrays["chunk_start"]]:
+            ax.axvline(s, color="0.85", lw=0.5, zorder=0)
+    end = "success" if ending["success"] else ending["failure"]
+    fig.suptitle(f"{title}: {end} after {ending['n_steps']} steps", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vihateleop_policy.trace", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--policy", required=True, help="an exported policy or a run folder (its final checkpoint)")
+    parser.add_argument("--seed", type=int, required=True, help="the episode seed (as in a report's episodes_detail)")
+    parser.add_argument("--out", type=Path, required=True, help="folder for <policy>_<seed>.npz and .png")
+    parser.add_argument("--task", help="default: the task the policy was trained on")
+    parser.add_argument("--touch-off", action="store_true", help="the pads read no deformation (as evaluate.py --touch-off)")
+    parser.add_argument("--action-steps", type=int, help="actions per chunk (default: the policy's)")
+    parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the policy's)")
+    parser.add_argument("--max-steps", type=int, help="stop after this many steps (default: the task's time limit)")
+    args = parser.parse_args(argv)
+    from vihateleop_policy.evaluation import check_request, resolve
+
+    try:
+        task = check_request(args.policy, args.task, 1, args.seed, 1, unknown_demo_seeds=True, touch_off=args.touch_off)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"trace: {error}", file=sys.stderr)
+        return 2
+    checkpoint, _ = resolve(args.policy)
+    settings = RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off)
+    arrays, ending = trace_episode(checkpoint, task, args.seed, settings, args.max_steps)
+    name = f"{Path(args.policy).name}{'_touch_off' if args.touch_off else ''}_{args.seed}"
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    write_bytes_atomic(args.out / f"{name}.npz", buffer.getvalue())
+    save_figure_atomic(plot_trace(arrays, ending, f"{name} on {task}"), args.out / f"{name}.png")
+    end = "success" if ending["success"] else ending["failure"]
+    print(f"{name}: {end} after {ending['n_steps']} steps -> {args.out / name}.npz, .png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
