@@ -67,6 +67,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             trainer takes from the dataset's `observation.tactile` feature.
         n_obs_steps, horizon, n_action_steps: observation history, predicted chunk and executed
             part of it, in 20 Hz steps. The chunk starts at the oldest observation step.
+        chunk_blend_steps: at rollout, cross-fade the first k actions of each new chunk from the
+            previous chunk's predictions for the same steps (the part it did not execute): action
+            j < k is (j + 1) / (k + 1) new and the rest old. 0 switches chunks abruptly; k is at
+            most horizon - n_obs_steps + 1 - n_action_steps (what a chunk predicts past its
+            executed part). Training is unaffected.
         point_encoder_dims: widths of the per-point MLP (each Linear + LayerNorm + ReLU), then
             max-pool over points and a projection to `point_feature_dim` (DP3-style).
         state_feature_dim: width of the state MLP.
@@ -82,6 +87,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     n_obs_steps: int = 2
     horizon: int = 16
     n_action_steps: int = 8
+    chunk_blend_steps: int = 0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -149,6 +155,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                 f"n_action_steps must lie in [1, horizon - n_obs_steps + 1] = [1, {self.horizon - self.n_obs_steps + 1}], "
                 f"got {self.n_action_steps}"
             )
+        if not 0 <= self.chunk_blend_steps <= self.max_chunk_blend_steps:
+            raise ValueError(f"chunk_blend_steps must lie in [0, horizon - n_obs_steps + 1 - n_action_steps] = "
+                             f"[0, {self.max_chunk_blend_steps}], got {self.chunk_blend_steps}")  # fmt: skip
         if not 1 <= self.num_inference_steps <= self.num_train_timesteps:
             raise ValueError(
                 f"num_inference_steps must lie in [1, num_train_timesteps={self.num_train_timesteps}], got {self.num_inference_steps}"
@@ -176,6 +185,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     @property
     def uses_tactile_cloud(self) -> bool:
         return self.uses_tactile and "cloud" in self.tactile_encoding
+
+    @property
+    def max_chunk_blend_steps(self) -> int:
+        """Actions a chunk predicts past its executed part (the most `chunk_blend_steps` can use)."""
+        return self.horizon - self.n_obs_steps + 1 - self.n_action_steps
 
     @property
     def uses_contact_features(self) -> bool:

@@ -58,7 +58,8 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
 
 
 BEFORE_TOUCH_OFF = {"touch_off": False}
-"""What a report written before the ablation existed evaluated."""
+"""What a report written before the ablation (and chunk blending) existed evaluated; a missing
+`blend_steps` reads as None, the checkpoint's own, as the settings' default."""
 
 
 def batch_size(workers: int, backend: str) -> int:
@@ -149,7 +150,8 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
 
 
 def rollout_settings(args: argparse.Namespace) -> RolloutSettings:
-    return RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off)
+    return RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off,
+                           blend_steps=args.blend_steps)  # fmt: skip
 
 
 def _writable(folder: Path) -> None:
@@ -252,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the checkpoint's own)")
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
+    parser.add_argument("--blend-steps", type=int,
+                        help="cross-fade each new chunk's first k actions from the last chunk's (default: the checkpoint's chunk_blend_steps)")
     parser.add_argument("--touch-off", action="store_true",
                         help="ablation: a visual-tactile policy's pads read no deformation at test time (its own ablation of touch)")
     parser.add_argument("--device", default="auto", help="where the policy runs: auto (a GPU if present; default), cpu, cuda, cuda:N")

@@ -170,6 +170,7 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         self._queues = {key: deque(maxlen=self.config.n_obs_steps) for key in self.observation_keys}
         self._queues[ACTION] = deque(maxlen=self.config.n_action_steps)
         self._scene: Tensor | None = None
+        self._unexecuted: Tensor | None = None  # the last chunk's predictions past its executed part
 
     def _stacked_observations(self) -> dict[str, Tensor]:
         out = {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
@@ -190,7 +191,8 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
 
         The first call of an episode fills the observation history with copies of the first
         observation (and keeps its cloud as the scene context); a new chunk is sampled whenever the
-        executed part of the last one is used up.
+        executed part of the last one is used up; with `chunk_blend_steps` its first actions are
+        cross-faded from the last chunk's predictions for the same steps.
         """
         missing = [k for k in self.observation_keys if k not in batch]
         if missing:
@@ -204,8 +206,16 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
             else:
                 queue.append(batch[key])
         if not self._queues[ACTION]:
-            chunk = self.model.generate_actions(self._stacked_observations(), noise)
-            self._queues[ACTION].extend(chunk.transpose(0, 1))
+            c = self.config
+            chunk = self.model.sample(self._stacked_observations(), noise)
+            start, end = c.n_obs_steps - 1, c.n_obs_steps - 1 + c.n_action_steps
+            executed = chunk[:, start:end]
+            k = c.chunk_blend_steps
+            if k and self._unexecuted is not None:
+                w_new = torch.arange(1, k + 1, dtype=chunk.dtype, device=chunk.device)[None, :, None] / (k + 1)
+                executed = torch.cat([w_new * executed[:, :k] + (1 - w_new) * self._unexecuted[:, :k], executed[:, k:]], dim=1)
+            self._unexecuted = chunk[:, end:]
+            self._queues[ACTION].extend(executed.transpose(0, 1))
         return self._queues[ACTION].popleft()
 
     def forward(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> tuple[Tensor, dict]:

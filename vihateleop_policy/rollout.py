@@ -73,15 +73,19 @@ class RolloutSettings:
         more inference per second).
     touch_off: the tactile pads read no deformation (the taxels keep their positions, which the
         hand's kinematics give anyway): a visual-tactile policy's own ablation of touch.
+    blend_steps: cross-fade each new chunk's first k actions from the last chunk's predictions
+        (None: the checkpoint's `chunk_blend_steps`; 0 .. what a chunk predicts past its executed part).
     """
 
     inference_steps: int | None = None
     action_steps: int | None = None
     touch_off: bool = False
+    blend_steps: int | None = None
 
     def as_report(self) -> dict[str, Any]:
         """The report fields that name these settings (`evaluation.finished_report` compares them)."""
-        return {"inference_steps": self.inference_steps, "action_steps": self.action_steps, "touch_off": self.touch_off}
+        return {"inference_steps": self.inference_steps, "action_steps": self.action_steps, "touch_off": self.touch_off,
+                "blend_steps": self.blend_steps}  # fmt: skip
 
 
 class PolicyRunner:
@@ -111,6 +115,11 @@ class PolicyRunner:
                                  f"got {settings.action_steps}")  # fmt: skip
             c.n_action_steps = int(settings.action_steps)
             self.policy.reset()
+        if settings.blend_steps is not None:
+            c.chunk_blend_steps = int(settings.blend_steps)
+        if not 0 <= c.chunk_blend_steps <= c.max_chunk_blend_steps:
+            raise ValueError(f"blend_steps must lie in [0, {c.max_chunk_blend_steps}] for this policy with {c.n_action_steps} "
+                             f"actions per chunk, got {c.chunk_blend_steps}")  # fmt: skip
         if settings.touch_off and "observation.tactile_points" not in self.policy.observation_keys:
             raise ValueError(f"touch_off ablates a visual-tactile policy's touch; {self.checkpoint} is {c.modality} (it has none)")
         c.device = device

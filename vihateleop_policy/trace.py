@@ -2,7 +2,7 @@
 
     python -m vihateleop_policy.trace --policy results/benchmark/ChipGrasp_operator/policies/visual_tactile_s0 \\
         --seed 1001 --out results/benchmark/ChipGrasp_operator/traces [--task T] [--touch-off]
-        [--action-steps N] [--inference-steps N] [--max-steps N]
+        [--action-steps N] [--inference-steps N] [--blend-steps N] [--max-steps N]
 
 Replays episode `seed` as `evaluate.py` ran it (one noise stream per episode, seeded by its seed)
 and records every control step. It is the report's episode up to float rounding: a report's
@@ -135,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--touch-off", action="store_true", help="the pads read no deformation (as evaluate.py --touch-off)")
     parser.add_argument("--action-steps", type=int, help="actions per chunk (default: the policy's)")
     parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (default: the policy's)")
+    parser.add_argument("--blend-steps", type=int, help="cross-fade k actions into each new chunk (default: the policy's)")
     parser.add_argument("--max-steps", type=int, help="stop after this many steps (default: the task's time limit)")
     args = parser.parse_args(argv)
     from vihateleop_policy.evaluation import check_request, resolve
@@ -145,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trace: {error}", file=sys.stderr)
         return 2
     checkpoint, _ = resolve(args.policy)
-    settings = RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off)
+    settings = RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off,
+                               blend_steps=args.blend_steps)  # fmt: skip
     arrays, ending = trace_episode(checkpoint, task, args.seed, settings, args.max_steps)
     name = f"{Path(args.policy).name}{'_touch_off' if args.touch_off else ''}_{args.seed}"
     buffer = io.BytesIO()

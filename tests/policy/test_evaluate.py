@@ -77,6 +77,8 @@ def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
         PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(action_steps=99))
     with pytest.raises(ValueError, match="inference_steps must lie in"):
         PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(inference_steps=0))
+    with pytest.raises(ValueError, match="blend_steps must lie in"):
+        PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(action_steps=2, blend_steps=99))
 
 
 def test_touch_off_is_the_policy_fed_taxels_without_deformation(runs):

@@ -100,6 +100,31 @@ def test_save_load_gives_the_same_actions_and_select_action_runs_the_queue(train
     assert all(a.shape == (1, 4) for a in first) and len(loaded._queues["action"]) == 0
 
 
+def test_chunk_blending_cross_fades_each_new_chunk_from_the_last_ones_predictions(trained):
+    """horizon 8, 2 observation steps, 4 executed actions: a chunk predicts 3 steps past its
+    executed part; with 2 blend steps a new chunk's first action is 1/3 new, its second 2/3."""
+    loaded = ViTacDiffusionPolicy.from_pretrained(trained.out / "final")
+    assert loaded.config.max_chunk_blend_steps == 3
+    with pytest.raises(ValueError, match="chunk_blend_steps must lie in"):
+        dataclasses.replace(loaded.config, chunk_blend_steps=4)
+    obs = [trained.preprocessor(_observation(1, t)) for t in range(8)]
+    noises = [torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(s)) for s in (1, 2)]
+
+    def rollout(blend_steps: int) -> torch.Tensor:
+        loaded.config.chunk_blend_steps = blend_steps
+        loaded.reset()
+        return torch.cat([loaded.select_action(o, noise=noises[t // 4] if t % 4 == 0 else None) for t, o in enumerate(obs)])
+
+    plain, blended = rollout(0), rollout(2)
+    first = loaded.model.sample({k: torch.stack([obs[0][k], obs[0][k]], dim=1) for k in loaded.observation_keys}, noises[0])
+    second = loaded.model.sample({k: torch.stack([obs[3][k], obs[4][k]], dim=1) for k in loaded.observation_keys}, noises[1])
+    torch.testing.assert_close(plain, torch.cat([first[0, 1:5], second[0, 1:5]]))
+    want = second[0, 1:5].clone()
+    want[0] = second[0, 1] / 3 + 2 * first[0, 5] / 3
+    want[1] = 2 * second[0, 2] / 3 + first[0, 6] / 3
+    torch.testing.assert_close(blended, torch.cat([first[0, 1:5], want]))
+
+
 def test_lerobot_factory_loads_the_checkpoint_and_its_processors(trained):
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
