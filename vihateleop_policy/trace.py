@@ -21,19 +21,31 @@ the third decimal and, rarely, an outcome. Writes `<out>/<policy name>_<seed>.np
 
 The plot stacks the forces (with the break force), the touch, and the pinch point's offset from
 the object (x, y, z, mm), chunk starts marked. The printed line says how the episode ended.
+
+    python -m vihateleop_policy.trace --from-report results/benchmark/ChipGrasp_operator/visual_tactile_s0.json \
+        --outcome broken --out traces/vt_s0_broken
+
+traces every episode of a report that ended in `--outcome` (`success` or a failure reason), with
+the report's policy and rollout settings, and on a fragile task adds `summary.md` / `summary.json`:
+per episode the step at which its peak finger force rose most (for a broken object, the step that
+broke it; `force_event`) and where that step sits in its action chunk.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic
+from tqdm import tqdm
+
+from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic, write_text_atomic
+from vihateleop_policy.report import write_json
 from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
 
 
@@ -125,12 +137,48 @@ def plot_trace(arrays: dict[str, np.ndarray], ending: dict[str, Any], title: str
     return fig
 
 
+def force_event(arrays: dict[str, np.ndarray], ending: dict[str, Any]) -> dict[str, Any]:
+    """The step at which the episode's peak finger force rose most (for a broken object: the step
+    that broke it), where that step sits in its action chunk (0: the chunk's first action), and
+    which finger pushed hardest then. Fragile tasks only (they record `peak_finger_force_n`)."""
+    peak = arrays["peak_finger_force_n"]
+    rise = np.diff(peak, prepend=0.0)
+    over = np.flatnonzero(peak > ending["break_force_n"])
+    step = int(over[0]) if len(over) else int(np.argmax(rise))
+    starts = np.flatnonzero(arrays["chunk_start"][: step + 1])
+    finger = ("thumb", "index", "middle", "ring")[int(np.argmax(arrays["finger_force_n"][step]))]
+    return {"step": step, "step_in_chunk": int(step - starts[-1]), "finger": finger, "peak_n": round(float(peak[step]), 3),
+            "rise_n": round(float(rise[step]), 3)}  # fmt: skip
+
+
+def _seeds_of(report: dict[str, Any], outcome: str) -> list[int]:
+    return [e["seed"] for e in report["episodes_detail"] if ("success" if e["success"] else e.get("failure")) == outcome]
+
+
+def _summary_md(rows: list[dict[str, Any]], n_action_steps: int, title: str) -> str:
+    counts = np.bincount([r["event"]["step_in_chunk"] for r in rows], minlength=n_action_steps)
+    lines = [f"# {title}", "", f"Where in its action chunk ({n_action_steps} actions) each episode's largest rise of the peak "
+             "finger force happened (for a broken object: the step that broke it); by chance each position would get 1 in "
+             f"{n_action_steps}.", "", "| step in chunk | " + " | ".join(map(str, range(n_action_steps))) + " |",
+             "| --- |" + " --- |" * n_action_steps, "| episodes | " + " | ".join(map(str, counts)) + " |", "",
+             "| seed | outcome | steps | event step | step in chunk | finger | peak (N) | rise (N) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for r in rows:
+        e = r["event"]
+        lines.append(f"| {r['seed']} | {r['outcome']} | {r['n_steps']} | {e['step']} | {e['step_in_chunk']} | {e['finger']} | "
+                     f"{e['peak_n']} | {e['rise_n']} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m vihateleop_policy.trace", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    parser.add_argument("--policy", required=True, help="an exported policy or a run folder (its final checkpoint)")
-    parser.add_argument("--seed", type=int, required=True, help="the episode seed (as in a report's episodes_detail)")
-    parser.add_argument("--out", type=Path, required=True, help="folder for <policy>_<seed>.npz and .png")
+    parser.add_argument("--policy", help="an exported policy or a run folder (its final checkpoint); default: --from-report's")
+    parser.add_argument("--seed", type=int, nargs="+", help="episode seeds (as in a report's episodes_detail)")
+    parser.add_argument("--from-report", type=Path, help="an evaluate.py report: trace its episodes that ended in --outcome, "
+                        "with its policy and rollout settings")  # fmt: skip
+    parser.add_argument("--outcome", default="broken", help="with --from-report: success or a failure reason (default: broken)")
+    parser.add_argument("--out", type=Path, required=True, help="folder for <policy>_<seed>.npz and .png (and summary.md)")
     parser.add_argument("--task", help="default: the task the policy was trained on")
     parser.add_argument("--touch-off", action="store_true", help="the pads read no deformation (as evaluate.py --touch-off)")
     parser.add_argument("--action-steps", type=int, help="actions per chunk (default: the policy's)")
@@ -140,22 +188,46 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from vihateleop_policy.evaluation import check_request, resolve
 
-    try:
-        task = check_request(args.policy, args.task, 1, args.seed, 1, unknown_demo_seeds=True, touch_off=args.touch_off)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"trace: {error}", file=sys.stderr)
-        return 2
-    checkpoint, _ = resolve(args.policy)
     settings = RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off,
                                blend_steps=args.blend_steps)  # fmt: skip
-    arrays, ending = trace_episode(checkpoint, task, args.seed, settings, args.max_steps)
-    name = f"{Path(args.policy).name}{'_touch_off' if args.touch_off else ''}_{args.seed}"
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    write_bytes_atomic(args.out / f"{name}.npz", buffer.getvalue())
-    save_figure_atomic(plot_trace(arrays, ending, f"{name} on {task}"), args.out / f"{name}.png")
-    end = "success" if ending["success"] else ending["failure"]
-    print(f"{name}: {end} after {ending['n_steps']} steps -> {args.out / name}.npz, .png")
+    try:
+        seeds, policy, task = args.seed or [], args.policy, args.task
+        if args.from_report:
+            report = json.loads(args.from_report.read_text())
+            policy, task = policy or report["checkpoint"], task or report["task"]
+            seeds = seeds or _seeds_of(report, args.outcome)
+            given = {k: v for k, v in settings.as_report().items() if v not in (None, False)}
+            settings = RolloutSettings(**({k: report.get(k) for k in ("inference_steps", "action_steps", "blend_steps")}
+                                          | {"touch_off": bool(report.get("touch_off", False))} | given))  # fmt: skip
+            if not seeds:
+                raise ValueError(f"{args.from_report} has no episode that ended in {args.outcome!r}")
+        if not policy or not seeds:
+            raise ValueError("give --policy and --seed, or --from-report")
+        task = check_request(policy, task, 1, seeds[0], 1, unknown_demo_seeds=True, touch_off=settings.touch_off)
+    except (ValueError, FileNotFoundError, json.JSONDecodeError, KeyError) as error:
+        print(f"trace: {error}", file=sys.stderr)
+        return 2
+    checkpoint, _ = resolve(policy)
+    rows = []
+    for seed in tqdm(seeds, desc="tracing", unit="ep", disable=len(seeds) == 1):
+        arrays, ending = trace_episode(checkpoint, task, seed, settings, args.max_steps)
+        name = f"{Path(policy).name}{'_touch_off' if settings.touch_off else ''}_{seed}"
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        write_bytes_atomic(args.out / f"{name}.npz", buffer.getvalue())
+        save_figure_atomic(plot_trace(arrays, ending, f"{name} on {task}"), args.out / f"{name}.png")
+        end = "success" if ending["success"] else ending["failure"]
+        row = {"seed": seed, "outcome": end, "n_steps": ending["n_steps"]}
+        if "peak_finger_force_n" in arrays:
+            row["event"] = force_event(arrays, ending)
+        rows.append(row)
+        tqdm.write(f"{name}: {end} after {ending['n_steps']} steps -> {args.out / name}.npz, .png")
+    if len(rows) > 1 and all("event" in r for r in rows):
+        n_action = settings.action_steps or json.loads((checkpoint / "config.json").read_text())["n_action_steps"]
+        title = f"{Path(policy).name} on {task}: {len(rows)} traced episodes"
+        write_json(args.out / "summary.json", {"policy": str(policy), "task": task, "settings": settings.as_report(), "episodes": rows})
+        write_text_atomic(args.out / "summary.md", _summary_md(rows, n_action, title))
+        print(f"wrote {args.out / 'summary.md'}")
     return 0
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from pathlib import Path
 
 import numpy as np
@@ -36,3 +38,21 @@ def test_a_trace_refuses_touch_off_for_a_vision_policy(tmp_path, capsys):
         pytest.skip("the ChipGrasp policies are not committed")
     assert trace.main(["--policy", str(CHIP_VISION), "--seed", "1001", "--touch-off", "--out", str(tmp_path)]) == 2
     assert "touch" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(not (CHIP_VT / "model.safetensors").is_file(), reason="the ChipGrasp policies are not committed")
+def test_tracing_a_reports_broken_episodes_finds_the_step_that_broke_each(tmp_path):
+    reported = json.loads((CHIP_VT.parents[1] / "visual_tactile_s0.json").read_text())
+    detail = {e["seed"]: e for e in reported["episodes_detail"]}
+    report = tmp_path / "report.json"  # the committed report cut to three of its episodes, two of them broken
+    report.write_text(json.dumps(reported | {"episodes_detail": [detail[1001], detail[1002], detail[1006]]}))
+    assert [detail[s]["failure"] for s in (1001, 1002, 1006)] == ["broken", None, "broken"]
+    assert trace.main(["--from-report", str(report), "--outcome", "broken", "--out", str(tmp_path / "traces")]) == 0
+    summary = json.loads((tmp_path / "traces" / "summary.json").read_text())
+    assert [e["seed"] for e in summary["episodes"]] == [1001, 1006]
+    for episode in summary["episodes"]:
+        assert episode["outcome"] == "broken" and episode["n_steps"] == detail[episode["seed"]]["n_steps"]
+        event = episode["event"]
+        assert event["step"] == episode["n_steps"] - 1, "a broken chip ends the episode on the step that broke it"
+        assert event["peak_n"] > 1.2 and 0 <= event["step_in_chunk"] < 8
+    assert "| episodes |" in (tmp_path / "traces" / "summary.md").read_text()
