@@ -2,19 +2,22 @@
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  CONFIG=configs/policy/cpu-small.yaml
+#   BLEND_STEPS=4  POST=1
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
 # same EPISODES episodes (seeds 1000..) as soon as its seed is trained (so that finished seeds can
-# be committed while the next trains); the comparison treats training runs as the units
+# be committed while the next trains), every rollout with BLEND_STEPS of chunk blending
+# (evaluate.py --blend-steps; a seed whose policy is committed is not trained again, and a report
+# made with other rollout settings is made again); the comparison treats training runs as the units
 # (evaluate.py --compare with comma-separated runs); with TOUCH_OFF=1 the first-seed
 # visual-tactile policy again with its pads reading no deformation (ablation/); the paired
 # outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves of the first seed's runs on
 # 20 diagnostic episodes (seeds 5000-5019) in curves/; VIDEOS rollout videos of each first-seed
 # policy (their own short evaluation, since rendering the visual meshes costs more than the
-# simulation). Every stage resumes where it stopped.
+# simulation). POST=0 stops after the seeds' reports. Every stage resumes where it stopped.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
@@ -23,6 +26,8 @@ epochs="${EPOCHS:-40}"
 episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
+blend=(--blend-steps "${BLEND_STEPS:-4}")
+post="${POST:-1}"
 config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"
 mkdir -p logs
@@ -43,7 +48,7 @@ for task in ${tasks[@]}; do
   for seed in "${seeds[@]}"; do
     for modality in vision visual_tactile; do
       run="runs/${tag}_${modality}_s${seed}"
-      [ -f "$results/${modality}_s${seed}.json" ] && continue  # evaluated (and committable) already
+      [ -f "$results/policies/${modality}_s${seed}/model.safetensors" ] && continue  # trained (and committable) already
       resume=""; [ -f "$run/checkpoints/last" ] && resume="--resume"
       .venv/bin/python train.py --dataset "$data" --modality "$modality" --config "$config" --out "$run" \
         --epochs "$epochs" --seed "$seed" $resume > "logs/train_${tag}_${modality}_s${seed}.log" 2>&1 &
@@ -51,23 +56,23 @@ for task in ${tasks[@]}; do
     wait  # both modalities of a seed side by side, one core each
     for modality in vision visual_tactile; do
       policy="$results/policies/${modality}_s${seed}"
-      if [ ! -f "$results/${modality}_s${seed}.json" ]; then
-        .venv/bin/python -m vihateleop_policy.export "runs/${tag}_${modality}_s${seed}" "$policy" > /dev/null
-        # each seed's reports as soon as it is trained: a policy and its report can be committed
-        # before the next seed's training starts (the comparison below reuses them)
-        .venv/bin/python evaluate.py --policy "$policy" --episodes "$episodes" --seed 1000 --workers 2 \
-          --out "$results/${modality}_s${seed}.json" > /dev/null
-      fi
+      [ -f "$policy/model.safetensors" ] || .venv/bin/python -m vihateleop_policy.export "runs/${tag}_${modality}_s${seed}" "$policy" > /dev/null
+      # each seed's reports as soon as it is trained: a policy and its report can be committed
+      # before the next seed's training starts (the comparison below reuses them; evaluate.py
+      # keeps a report made with these settings)
+      .venv/bin/python evaluate.py --policy "$policy" --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" \
+        --out "$results/${modality}_s${seed}.json" > /dev/null
     done
     vision+=("$results/policies/vision_s${seed}"); tactile+=("$results/policies/visual_tactile_s${seed}")
   done
+  [ "$post" = 1 ] || continue
   join() { local IFS=,; echo "$*"; }
   .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
-    --episodes "$episodes" --seed 1000 --workers 2 --out "$results"
+    --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" --out "$results"
   if [ "$touch_off" = 1 ]; then  # the visual-tactile policy's own ablation: its pads read no deformation
     ablation="$results/ablation/visual_tactile_s${seeds[0]}_touch_off.json"
     .venv/bin/python evaluate.py --policy "$results/policies/visual_tactile_s${seeds[0]}" --touch-off --episodes "$episodes" \
-      --seed 1000 --workers 2 --out "$ablation" > /dev/null
+      --seed 1000 --workers 2 "${blend[@]}" --out "$ablation" > /dev/null
     .venv/bin/python -m vihateleop_policy.outcomes "$results" --extra "$ablation" > /dev/null
   else
     .venv/bin/python -m vihateleop_policy.outcomes "$results" > /dev/null
@@ -81,7 +86,7 @@ for task in ${tasks[@]}; do
   if [ "$videos" -gt 0 ]; then
     for modality in vision visual_tactile; do
       .venv/bin/python evaluate.py --policy "$results/policies/${modality}_s${seeds[0]}" --episodes "$videos" --seed 1000 \
-        --workers 1 --videos "$videos" --out "$results/videos/${modality}_s${seeds[0]}.json" > /dev/null
+        --workers 1 --videos "$videos" "${blend[@]}" --out "$results/videos/${modality}_s${seeds[0]}.json" > /dev/null
     done
   fi
 done

@@ -9,7 +9,8 @@ Layout under `out/checkpoints/` (written by `Trainer`, read by `Trainer.load_che
 A checkpoint is written into a hidden temporary folder and renamed into place, so a killed run
 leaves whole checkpoints only. A resumed run must be the run that was saved: `resume_differences`
 names every setting or dataset property that differs, except those that do not change the
-results (how often to log or save, threads) and the budget (which may grow: extending a run).
+results (how often to log or save, threads, rollout-only policy settings) and the budget (which
+may grow: extending a run).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import torch
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.configuration_vitac import ViTacDiffusionConfig
-from vihateleop_policy.train_config import BUDGET_KEYS, EXECUTION_KEYS, POLICY_KEYS, TrainConfig, TrainingError
+from vihateleop_policy.train_config import BUDGET_KEYS, EXECUTION_KEYS, POLICY_KEYS, ROLLOUT_KEYS, TrainConfig, TrainingError
 
 TRAIN_DEFAULTS = asdict(TrainConfig())
 POLICY_DEFAULTS = {f.name: f.default for f in fields(ViTacDiffusionConfig) if f.name in POLICY_KEYS and f.default is not MISSING}
@@ -115,7 +116,8 @@ def _results_affecting(config: dict[str, Any]) -> dict[str, Any]:
     checkpoint was made counts as its default there."""
     train = TRAIN_DEFAULTS | (config.get("train") or {})
     train = {k: v for k, v in train.items() if k not in EXECUTION_KEYS | BUDGET_KEYS}
-    return {"modality": config.get("modality"), "policy": POLICY_DEFAULTS | (config.get("policy") or {}), "train": train}
+    policy = {k: v for k, v in (POLICY_DEFAULTS | (config.get("policy") or {})).items() if k not in ROLLOUT_KEYS}
+    return {"modality": config.get("modality"), "policy": policy, "train": train}
 
 
 def resume_differences(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:

@@ -81,6 +81,8 @@ POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - OPTIMISER_KEYS - 
 TRAIN_KEYS = {f.name for f in fields(TrainConfig)}
 EXECUTION_KEYS = {"num_threads", "log_every", "checkpoint_every"}
 """Train settings that do not change what a run computes; a resumed run may use others."""
+ROLLOUT_KEYS = {"chunk_blend_steps"}
+"""Policy settings that only act at rollout; a resumed run may use others."""
 BUDGET_KEYS = {"steps", "epochs"}
 """A resumed run may be given a larger budget: it is extended (`Trainer.load_checkpoint`)."""
 

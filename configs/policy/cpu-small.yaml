@@ -4,12 +4,15 @@ description: >
   first 128 cloud points, the episode's first cloud as scene context (static targets stay in view
   when the hand covers them), touch as per-pad contact features through their own MLP, a U-Net
   (64, 128, 256) with one residual block per level, one observation step, lr 1e-3, 2 DDIM steps.
+  At rollout each new chunk's first 4 actions are cross-faded from the last chunk's (chunk
+  blending: on ChipGrasp it removed most of the force spikes at chunk switches that broke chips).
   One torch thread: on a 2-core machine shared with simulation, two threads slowed training up
   to tenfold. Budgets are given in passes (train.py --epochs).
 policy:
   n_obs_steps: 1
   horizon: 16
   n_action_steps: 8
+  chunk_blend_steps: 4
   num_visual_points: 128
   scene_context: true
   tactile_encoding: contact

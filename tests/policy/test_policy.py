@@ -245,6 +245,13 @@ def test_a_checkpoint_from_before_a_new_setting_resumes_with_its_default(tiny_da
     resumed = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY, dataclasses.replace(config, steps=3), "cpu")
     resumed.run(resume=True, progress=False)
     assert resumed.step == 3
+    # a rollout-only setting may change on resume (and reaches the final policy); one that trains differently may not
+    blended = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY | {"chunk_blend_steps": 2}, dataclasses.replace(config, steps=4), "cpu")
+    blended.run(resume=True, progress=False)
+    assert blended.step == 4 and ViTacDiffusionPolicy.from_pretrained(tmp_path / "run" / "final").config.chunk_blend_steps == 2
+    with pytest.raises(TrainingError, match="down_dims"):
+        Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY | {"down_dims": (16, 16)}, dataclasses.replace(config, steps=5),
+                "cpu").run(resume=True, progress=False)  # fmt: skip
 
 
 @pytest.mark.slow
