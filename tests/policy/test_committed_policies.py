@@ -33,6 +33,6 @@ def test_the_first_committed_policy_replays_its_first_reported_episode():
     first = report["episodes_detail"][0]
     [again] = run_episodes(policy, report["task"], 1, first["seed"], workers=report["workers"], progress=False,
                            settings=RolloutSettings(report.get("inference_steps"), report.get("action_steps"),
-                                                    report.get("touch_off", False)))  # fmt: skip
+                                                    report.get("touch_off", False), report.get("blend_steps")))  # fmt: skip
     n_steps = first.get("n_steps", first.get("length"))  # reports written before December 2026 call it "length"
     assert (again.success, again.n_steps, again.progress) == (first["success"], n_steps, first["progress"])
