@@ -79,7 +79,7 @@ for task in ${tasks[@]}; do
   fi
   if [ -d "runs/${tag}_vision_s${seeds[0]}/checkpoints" ] && [ -d "runs/${tag}_visual_tactile_s${seeds[0]}/checkpoints" ]; then
     .venv/bin/vihateleop-curve "runs/${tag}_vision_s${seeds[0]}" "runs/${tag}_visual_tactile_s${seeds[0]}" \
-      --episodes 20 --seed 5000 --workers 2 --every 4 --out "$results/curves"
+      --episodes 20 --seed 5000 --workers 2 --every 4 "${blend[@]}" --out "$results/curves"
   else
     echo "benchmark.sh: no curves for $tag (the first seed's training runs, with their intermediate checkpoints, are not on this machine)" >&2
   fi

@@ -1,7 +1,7 @@
 """Learning curves: closed-loop success of a run's intermediate checkpoints against training passes.
 
     vihateleop-curve runs/peg_vt [runs/peg_vision ...] [--episodes 20] [--seed 5000] [--workers 2] \\
-        [--every K] [--out results/curves/peg]
+        [--every K] [--blend-steps K] [--out results/curves/peg]
 
 Every checkpoint a run saved (`checkpoints/step_NNNNNN/pretrained_model`, the EMA weights) is
 rolled out on the same diagnostic episodes, seeds `seed .. seed + episodes - 1`, and its success
@@ -14,7 +14,8 @@ Output per run: `<run>/curve_<seed>x<episodes>.json`, or `<out>/<run name>_curve
 with `--out` (one row per checkpoint: step, passes, successes, Wilson interval, mean progress, the
 checkpoint's SHA-1), and `curve_<seed>x<episodes>.png` (in `--out`, else the first run's folder)
 with all the runs given on one figure. Rows are written after each
-checkpoint, atomically; a rerun skips the checkpoints already evaluated (same weights).
+checkpoint, atomically; a rerun skips the checkpoints already evaluated (same weights, workers and
+`--blend-steps`, the chunk blending of the rollouts; default: each checkpoint's own).
 """
 
 from __future__ import annotations
@@ -84,11 +85,13 @@ def check_diagnostic_seeds(info: RunInfo, seed: int, episodes: int) -> None:
 
 
 def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 1, out: str | Path | None = None,
-          progress: bool = True, max_steps: int | None = None, steps: list[int] | None = None) -> dict[str, Any]:  # fmt: skip
-    """Evaluate every `every`-th checkpoint of `run` (and always the last), or those at `steps`;
-    returns the curve dict written to its JSON file. `max_steps` shortens the episodes (checks only)."""
+          progress: bool = True, max_steps: int | None = None, steps: list[int] | None = None,
+          blend_steps: int | None = None) -> dict[str, Any]:  # fmt: skip
+    """Evaluate every `every`-th checkpoint of `run` (and always the last), or those at `steps`,
+    with `blend_steps` of chunk blending (None: each checkpoint's own); returns the curve dict
+    written to its JSON file. `max_steps` shortens the episodes (checks only)."""
     from vihateleop_policy.report import machine, write_json
-    from vihateleop_policy.rollout import checkpoint_sha1, run_episodes, summarise
+    from vihateleop_policy.rollout import RolloutSettings, checkpoint_sha1, run_episodes, summarise
 
     info = run_info(run)
     check_diagnostic_seeds(info, seed, episodes)
@@ -119,14 +122,17 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
     for step, checkpoint in chosen:
         sha1 = checkpoint_sha1(checkpoint)
         row = rows.get(step)
-        if row is not None and (row.get("checkpoint_sha1"), row.get("workers"), row.get("max_steps")) == (sha1, workers, max_steps):
+        wanted = (sha1, workers, max_steps, blend_steps)
+        if row is not None and (row.get("checkpoint_sha1"), row.get("workers"), row.get("max_steps"), row.get("blend_steps")) == wanted:
             continue
-        results = run_episodes(checkpoint, info.task, episodes, seed, workers, progress=progress, max_steps=max_steps)
+        results = run_episodes(checkpoint, info.task, episodes, seed, workers, progress=progress, max_steps=max_steps,
+                               settings=RolloutSettings(blend_steps=blend_steps))  # fmt: skip
         summary = summarise(results)
         rows[step] = {"step": step, "passes": round(info.passes(step), 3), "successes": summary["successes"],
                       "success_rate": summary["success_rate"], "wilson_95": summary["wilson_95"],
                       "mean_progress": summary["mean_progress"], "checkpoint_sha1": sha1,
-                      "workers": workers, "max_steps": max_steps, "outcomes": [r.success for r in results]}  # fmt: skip
+                      "workers": workers, "max_steps": max_steps, "blend_steps": blend_steps,
+                      "outcomes": [r.success for r in results]}  # fmt: skip
         write_json(path, header | {"rows": [rows[s] for s in sorted(rows)]})
     result = header | {"rows": [rows[s] for s in sorted(rows)]}
     write_json(path, result)
@@ -168,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--every", type=int, default=1, help="evaluate every K-th checkpoint (the last always)")
     parser.add_argument("--steps", type=int, nargs="+", help="evaluate the checkpoints at these steps only")
+    parser.add_argument("--blend-steps", type=int, help="chunk blending of the rollouts (default: each checkpoint's own)")
     parser.add_argument("--out", help="folder for the curves and the plot (default: each run's folder; the plot in the first)")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.workers < 1 or args.every < 1:
@@ -177,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.out).mkdir(parents=True, exist_ok=True)
         for run in args.runs:  # validate every run before the first rollout
             check_diagnostic_seeds(run_info(run), args.seed, args.episodes)
-        curves = [curve(run, args.episodes, args.seed, args.workers, args.every, args.out, steps=args.steps) for run in args.runs]
+        curves = [curve(run, args.episodes, args.seed, args.workers, args.every, args.out, steps=args.steps, blend_steps=args.blend_steps)
+                  for run in args.runs]  # fmt: skip
     except (FileNotFoundError, ValueError) as err:
         print(f"vihateleop-curve: {err}", file=sys.stderr)
         return 2
