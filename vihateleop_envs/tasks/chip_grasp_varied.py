@@ -11,9 +11,11 @@ class ChipGraspVariedEnv(ChipGraspEnv):
     ## Description
     As `ChipGraspEnv` (take the chip from its stand, put it into the tube container, break above
     1.2 N per finger), but each episode's chip is U(1, 4) mm thick, the stand's slot 0.6 mm
-    wider than it on each side. A hand that closes to one remembered aperture squeezes a thick
-    chip too hard and holds a thin one too loosely; the 1-2 mm differences are below what the
-    point cloud resolves at the stand (about 3.6 mm per pixel), while the pads feel the contact
+    wider than it on each side. A hand that closes to one remembered aperture holds a thin chip
+    too loosely: closing 1.5 mm past the usual 2.5 mm chip drops chips under about 1.6 mm (and
+    squeezes a 4 mm one harder, 0.84 N against 0.73 N, still whole: the fingers' capped torque
+    limits the grip). The 1-3 mm differences are below what the point cloud resolves at the stand
+    (a pixel spans about 3.2 mm there, 0.9 m from the camera), while the pads feel the contact
     where it happens. `episode_grasp("chip")` gives the grasp with this episode's width.
 
     ## Action Space
