@@ -15,7 +15,8 @@ with `--out` (one row per checkpoint: step, passes, successes, Wilson interval, 
 checkpoint's SHA-1), and `curve_<seed>x<episodes>.png` (in `--out`, else the first run's folder)
 with all the runs given on one figure. Rows are written after each
 checkpoint, atomically; a rerun skips the checkpoints already evaluated (same weights, workers and
-`--blend-steps`, the chunk blending of the rollouts; default: each checkpoint's own).
+`--blend-steps`, the chunk blending of the rollouts; default: each checkpoint's own) and drops the
+rows made with other settings, so that a curve holds one rollout setting.
 """
 
 from __future__ import annotations
@@ -118,12 +119,13 @@ def curve(run: str | Path, episodes: int, seed: int, workers: int, every: int = 
     header = {"run": str(run), "task": info.task, "modality": info.modality, "seeds": [seed, seed + episodes - 1],
               "episodes": episodes, "workers": workers, "frames": info.frames, "batch_size": info.batch_size,
               "machine": machine()}  # fmt: skip
-    rows = dict(done)
+    # one curve, one rollout setting: rows made with other settings are dropped (and made again if chosen)
+    setting = (workers, max_steps, blend_steps)
+    rows = {step: row for step, row in done.items() if (row.get("workers"), row.get("max_steps"), row.get("blend_steps")) == setting}
     for step, checkpoint in chosen:
         sha1 = checkpoint_sha1(checkpoint)
         row = rows.get(step)
-        wanted = (sha1, workers, max_steps, blend_steps)
-        if row is not None and (row.get("checkpoint_sha1"), row.get("workers"), row.get("max_steps"), row.get("blend_steps")) == wanted:
+        if row is not None and row.get("checkpoint_sha1") == sha1:
             continue
         results = run_episodes(checkpoint, info.task, episodes, seed, workers, progress=progress, max_steps=max_steps,
                                settings=RolloutSettings(blend_steps=blend_steps))  # fmt: skip

@@ -272,6 +272,10 @@ def test_learning_curve_evaluates_each_checkpoint_once(runs, tmp_path, monkeypat
     assert len(calls) == 2  # finished checkpoints are not rolled out again
     blended = learning_curve.curve(run, episodes=2, seed=5000, workers=1, progress=False, max_steps=15, blend_steps=1)
     assert len(calls) == 4 and [r["blend_steps"] for r in blended["rows"]] == [1, 1]  # another rollout setting: rolled out again
+    last = learning_curve.curve(run, episodes=2, seed=5000, workers=1, progress=False, max_steps=15, blend_steps=1, steps=[4])
+    assert len(calls) == 4 and [r["step"] for r in last["rows"]] == [2, 4]
+    plain = learning_curve.curve(run, episodes=2, seed=5000, workers=1, progress=False, max_steps=15, steps=[4])
+    assert len(calls) == 5 and [(r["step"], r["blend_steps"]) for r in plain["rows"]] == [(4, None)]  # one setting per curve
     learning_curve.plot([result], tmp_path / "curve.png")
     assert (tmp_path / "curve.png").stat().st_size > 1000
     with pytest.raises(ValueError, match="benchmark seeds"):
