@@ -13,6 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from vihateleop_envs.demos import by_task
 from vihateleop_envs.demos.skills import ArmSkills
 from vihateleop_envs.env import ViHaTeleopEnv
 from vihateleop_envs.grasping import GraspPlanningError
@@ -186,11 +187,7 @@ class ChipGraspVariedExpert(ChipGraspExpert):
     task = "ChipGraspVaried"
 
 
-def _subclasses(cls: type) -> list[type]:
-    return [sub for direct in cls.__subclasses__() for sub in (direct, *_subclasses(direct))]
-
-
-EXPERTS: dict[str, type[ScriptedExpert]] = {cls.task: cls for cls in _subclasses(ScriptedExpert)}
+EXPERTS: dict[str, type[ScriptedExpert]] = by_task(ScriptedExpert)
 """Task name -> its expert (every `ScriptedExpert` subclass in this module, by its `task`)."""
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vihateleop_envs.demos import by_task
 from vihateleop_envs.demos.operators.base import Steps, SyntheticOperator
 from vihateleop_envs.demos.operators.motion import rotvec_to_mat
 from vihateleop_envs.grasping import box_face_axis
@@ -210,9 +211,5 @@ class ChipGraspVariedOperator(ChipGraspOperator):
     task = "ChipGraspVaried"
 
 
-def _subclasses(cls: type) -> list[type]:
-    return [sub for direct in cls.__subclasses__() for sub in (direct, *_subclasses(direct))]
-
-
-OPERATORS: dict[str, type[SyntheticOperator]] = {cls.task: cls for cls in _subclasses(SyntheticOperator) if cls.task}
+OPERATORS: dict[str, type[SyntheticOperator]] = by_task(SyntheticOperator)
 """Task name -> its operator (every `SyntheticOperator` subclass, by its `task`)."""
