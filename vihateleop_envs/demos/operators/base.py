@@ -239,6 +239,7 @@ class SyntheticOperator(GraspSkills, OperatorInput):
             "parallel": self.parallel,
             "grasps": {name: {"side": g.side, **asdict(grasp_spec(g))} for name, g in self.grasps.items()},
             "draws": {"speed_factor": round(self.speed_factor, 4), "reaction_time_s": round(self.reaction_time_s, 4)},
+            "object_widths_m": {name: self.env.episode_grasp(name).width_m for name in self.grasps},  # this episode's
         }
 
     # ------------------------------------------------------------------ output
