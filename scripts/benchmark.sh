@@ -2,7 +2,7 @@
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  CONFIG=configs/policy/cpu-small.yaml
-#   BLEND_STEPS=4  POST=1
+#   BLEND_STEPS=4 (0 for PegInHole)  POST=1
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
@@ -10,8 +10,9 @@
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
 # same EPISODES episodes (seeds 1000..) as soon as its seed is trained (so that finished seeds can
 # be committed while the next trains), every rollout with BLEND_STEPS of chunk blending
-# (evaluate.py --blend-steps; a seed whose policy is committed is not trained again, and a report
-# made with other rollout settings is made again); the comparison treats training runs as the units
+# (evaluate.py --blend-steps; chosen per task on diagnostic seeds, results/benchmark/README.md: 4
+# on ChipGrasp, none on PegInHole; a seed whose policy is committed is not trained again, and a
+# report made with other rollout settings is made again); the comparison treats training runs as the units
 # (evaluate.py --compare with comma-separated runs); with TOUCH_OFF=1 the first-seed
 # visual-tactile policy again with its pads reading no deformation (ablation/); the paired
 # outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves of the first seed's runs on
@@ -26,7 +27,6 @@ epochs="${EPOCHS:-40}"
 episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
-blend=(--blend-steps "${BLEND_STEPS:-4}")
 post="${POST:-1}"
 config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"
@@ -41,6 +41,8 @@ for task in ${tasks[@]}; do
     collect_args=(--source "$source_kind")
   fi
   data="datasets/lerobot/${tag}"
+  default_blend=4; [ "$task" = PegInHole ] && default_blend=0  # blending did not help the insertion (diagnostics/)
+  blend=(--blend-steps "${BLEND_STEPS:-$default_blend}")
   results="results/benchmark/${tag}"
   .venv/bin/vihateleop-collect --task "$task" --episodes 50 --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null
   [ -f "$data/meta/info.json" ] || .venv/bin/vihateleop-convert "$raw" "$data" --only-success > /dev/null

@@ -78,10 +78,16 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
     except json.JSONDecodeError:
         return None
     checkpoint, config = resolve(run)
+    own_blend = json.loads((checkpoint / "config.json").read_text()).get("chunk_blend_steps", 0)
+
+    def resolved(key: str, value: Any) -> Any:  # None asks for the checkpoint's own blending
+        return own_blend if key == "blend_steps" and value is None else value
+
     same = (report.get("checkpoint_sha1") == checkpoint_sha1(checkpoint) and report.get("task") == (task or config.get("task"))
             and report.get("seeds") == [seed, seed + episodes - 1] and report.get("summary", {}).get("episodes") == episodes
             and report.get("batch_size", report.get("workers")) == batch_size(workers, backend)
-            and all(report.get(key, BEFORE_TOUCH_OFF.get(key)) == value for key, value in settings.as_report().items()))  # fmt: skip
+            and all(resolved(key, report.get(key, BEFORE_TOUCH_OFF.get(key))) == resolved(key, value)
+                    for key, value in settings.as_report().items()))  # fmt: skip
     return report if same else None
 
 

@@ -130,8 +130,12 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     # run again: both finished reports are reused; another seed range evaluates anew
     assert evaluate_cli.main(argv) == 0 and len(calls) == 2
     assert json.loads((out / "comparison.json").read_text())["first"] == comparison["first"]
+    assert evaluate_cli.main(argv + ["--blend-steps", "0"]) == 0 and len(calls) == 2  # the checkpoints' own blending: reused
+    assert evaluate_cli.main(argv + ["--blend-steps", "1"]) == 0 and len(calls) == 4  # other blending: evaluated anew
+    assert json.loads((out / "vision.json").read_text())["blend_steps"] == 1
+    argv = argv[:-2] + ["--blend-steps", "1"] + argv[-2:]
     argv[argv.index("--seed") + 1] = "2000"
-    assert evaluate_cli.main(argv) == 0 and len(calls) == 4
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 6
 
 
 def test_compare_over_training_seeds_treats_runs_as_the_units(runs, tmp_path, monkeypatch):
