@@ -11,9 +11,10 @@ comes from the run's config unless given. Episode i uses seed `seed + i` for eve
 outcomes pair up; the seeds must not overlap the seeds the demonstrations were collected with.
 Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md` (like the
 paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
-the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. A comparison
-that is run again reuses a policy's finished report when it is for the same checkpoint (SHA-1 of
-its weights), task, seeds and workers, so an interrupted comparison resumes with the policy it was on.
+the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. An evaluation
+or a comparison that is run again reuses a policy's finished report when it is for the same
+checkpoint (SHA-1 of its weights), task, seeds, workers and rollout settings (a single evaluation
+asking for videos rolls out again), so an interrupted comparison resumes with the policy it was on.
 
 `--touch-off` evaluates a visual-tactile policy with its pads reading no deformation (the taxels
 keep their kinematic positions): the policy's own ablation of touch, reported with `touch_off`.
@@ -216,6 +217,12 @@ def evaluate_one(args: argparse.Namespace) -> int:
     check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds,
                   args.touch_off)  # fmt: skip
     _writable(out.parent)
+    previous = None if args.videos else finished_report(out, args.policy, args.task, args.episodes, args.seed, args.workers,
+                                                        rollout_settings(args), args.backend)  # fmt: skip
+    if previous is not None:  # the same checkpoint, seeds, batch size and rollout settings: nothing to roll out
+        print(f"evaluate.py: {out} already holds this evaluation; kept it (delete it to evaluate again)", file=sys.stderr)
+        print(json.dumps({"task": previous["task"], **previous["summary"], "out": str(out)}, indent=2))
+        return 0
     report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
                       out.with_suffix("") / "videos" if args.videos else None, rollout_settings(args),
                       args.device, args.backend, args.address)  # fmt: skip

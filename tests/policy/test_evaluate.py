@@ -240,6 +240,22 @@ def test_ctrl_c_keeps_the_finished_episodes(runs, tmp_path, monkeypatch, capsys)
     assert not out.exists() and "interrupted" in capsys.readouterr().err
 
 
+def test_a_finished_evaluation_is_kept_and_another_setting_is_evaluated(runs, tmp_path, monkeypatch, capsys):
+    import vihateleop_policy.rollout as rollout
+
+    calls = []
+    monkeypatch.setattr(evaluate_cli, "run_episodes",
+                        lambda *a, **kw: calls.append(a[0]) or rollout.run_episodes(*a, **kw, max_steps=15, progress=False))  # fmt: skip
+    out = tmp_path / "r.json"
+    argv = ["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "1000", "--workers", "1", "--out", str(out)]
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 1
+    first = out.read_text()
+    assert evaluate_cli.main(argv) == 0 and len(calls) == 1 and out.read_text() == first
+    assert "kept it" in capsys.readouterr().err
+    assert evaluate_cli.main(argv + ["--blend-steps", "1"]) == 0 and len(calls) == 2
+    assert json.loads(out.read_text())["blend_steps"] == 1
+
+
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 
