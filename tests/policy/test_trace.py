@@ -42,7 +42,7 @@ def test_a_trace_refuses_touch_off_for_a_vision_policy(tmp_path, capsys):
 
 @pytest.mark.skipif(not (CHIP_VT / "model.safetensors").is_file(), reason="the ChipGrasp policies are not committed")
 def test_tracing_a_reports_broken_episodes_finds_the_step_that_broke_each(tmp_path):
-    reported = json.loads((CHIP_VT.parents[1] / "visual_tactile_s0.json").read_text())
+    reported = json.loads((CHIP_VT.parents[1] / "no_blend" / "visual_tactile_s0.json").read_text())  # rolled out without blending
     detail = {e["seed"]: e for e in reported["episodes_detail"]}
     report = tmp_path / "report.json"  # the committed report cut to three of its episodes, two of them broken
     report.write_text(json.dumps(reported | {"episodes_detail": [detail[1001], detail[1002], detail[1006]]}))
