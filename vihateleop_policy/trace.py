@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from tqdm import tqdm
 
 from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic, write_text_atomic
