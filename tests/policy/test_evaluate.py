@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import gymnasium as gym
@@ -386,8 +387,9 @@ def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path)
     reader = threading.Thread(target=lambda: seen.extend(iter(lambda: process.stderr.read(1), "")), daemon=True)
     reader.start()
     deadline = time.time() + 240
-    while time.time() < deadline and "episodes=1/4" not in "".join(seen):
+    while time.time() < deadline and not re.search(r"episodes=[123]/4", "".join(seen)):  # the bar may skip a count
         time.sleep(0.2)
+    assert process.poll() is None, "the evaluation ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=60) == 130
     reader.join(timeout=5)
