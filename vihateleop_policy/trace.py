@@ -44,6 +44,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic, write_text_atomic
+from vihateleop_policy.outcomes import outcome
 from vihateleop_policy.report import write_json
 from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
 
@@ -150,10 +151,6 @@ def force_event(arrays: dict[str, np.ndarray], ending: dict[str, Any]) -> dict[s
             "rise_n": round(float(rise[step]), 3)}  # fmt: skip
 
 
-def _seeds_of(report: dict[str, Any], outcome: str) -> list[int]:
-    return [e["seed"] for e in report["episodes_detail"] if ("success" if e["success"] else e.get("failure")) == outcome]
-
-
 def _summary_md(rows: list[dict[str, Any]], n_action_steps: int, title: str) -> str:
     counts = np.bincount([r["event"]["step_in_chunk"] for r in rows], minlength=n_action_steps)
     lines = [f"# {title}", "", f"Where in its action chunk ({n_action_steps} actions) each episode's largest rise of the peak "
@@ -194,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.from_report:
             report = json.loads(args.from_report.read_text())
             policy, task = policy or report["checkpoint"], task or report["task"]
-            seeds = seeds or _seeds_of(report, args.outcome)
+            seeds = seeds or [e["seed"] for e in report["episodes_detail"] if outcome(e) == args.outcome]
             given = {k: v for k, v in settings.as_report().items() if v not in (None, False)}
             settings = RolloutSettings(**({k: report.get(k) for k in ("inference_steps", "action_steps", "blend_steps")}
                                           | {"touch_off": bool(report.get("touch_off", False))} | given))  # fmt: skip
