@@ -14,8 +14,28 @@ from vihateleop_envs.stats import fisher_exact, mcnemar_exact, wilson_interval
 MODALITY_LABEL = {"vision": "Vision", "visual_tactile": "Visual-Tactile"}
 
 
+def cpu() -> str:
+    """The CPU model and the vector instructions torch uses on it, e.g. "AMD EPYC, AVX2".
+
+    Episodes replay exactly only on the same kind of CPU: kernels for other instruction sets
+    round differently, and contact-rich physics turns that into a different trajectory.
+    """
+    model = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as info:
+            model = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), model)
+    except OSError:
+        pass
+    try:
+        import torch
+
+        return f"{model}, {torch.backends.cpu.get_cpu_capability()}"
+    except ImportError:
+        return model
+
+
 def machine() -> str:
-    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+    return f"{platform.machine()}, {cpu()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> Path:

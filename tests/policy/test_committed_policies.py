@@ -2,7 +2,7 @@
 
 This is the guard for refactors of `vihateleop_policy` and the envs: a committed checkpoint must
 keep loading, and its first reported episode must come out the same (same seed, same number of
-workers, so the same float rounding; `vihateleop_policy/rollout.py`).
+workers and the same kind of CPU, so the same float rounding; `vihateleop_policy/rollout.py`).
 """
 
 from __future__ import annotations
@@ -23,16 +23,28 @@ def test_committed_policies_have_reports():
         assert json.loads(report.read_text())["checkpoint"].endswith(str(policy.relative_to(REPO))), report
 
 
+def _report(policy: Path) -> dict:
+    return json.loads((policy.parents[1] / f"{policy.name}.json").read_text())
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not POLICIES, reason="no policy committed under results/benchmark/*/policies/ yet")
-def test_the_first_committed_policy_replays_its_first_reported_episode():
+def test_a_committed_policy_replays_its_first_reported_episode():
+    """Exactly, step for step, where a report was made on this kind of CPU (`report.cpu`): other
+    instruction sets round differently and the contact physics turns that into another trajectory.
+    Elsewhere the first policy must still load and reach its first episode's outcome."""
+    from vihateleop_policy.report import cpu
     from vihateleop_policy.rollout import RolloutSettings, run_episodes
 
-    policy = POLICIES[0]
-    report = json.loads((policy.parents[1] / f"{policy.name}.json").read_text())
+    same_cpu = [p for p in POLICIES if f", {cpu()}, " in _report(p)["machine"]]
+    policy = (same_cpu or POLICIES)[0]
+    report = _report(policy)
     first = report["episodes_detail"][0]
     [again] = run_episodes(policy, report["task"], 1, first["seed"], workers=report["workers"], progress=False,
                            settings=RolloutSettings(report.get("inference_steps"), report.get("action_steps"),
                                                     report.get("touch_off", False), report.get("blend_steps")))  # fmt: skip
     n_steps = first.get("n_steps", first.get("length"))  # reports written before December 2026 call it "length"
-    assert (again.success, again.n_steps, again.progress) == (first["success"], n_steps, first["progress"])
+    if same_cpu:
+        assert (again.success, again.n_steps, again.progress) == (first["success"], n_steps, first["progress"]), policy
+    else:
+        assert (again.success, again.failure) == (first["success"], first["failure"]), policy

@@ -371,8 +371,6 @@ def test_seed_permutation_test_limits_and_bad_input():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="passes alone and with its file, but twice in full-suite runs (2026-12-18) the "
-                   "interrupted evaluation exited 0 instead of 130; under investigation")
 def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path):
     import signal
     import subprocess
@@ -384,7 +382,10 @@ def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path)
     out = tmp_path / "r.json"
     command = [sys.executable, str(repo / "evaluate.py"), "--policy", str(runs["vision"]), "--episodes", "4", "--seed", "1000",
                "--workers", "1", "--device", "cpu", "--out", str(out)]  # fmt: skip
-    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # as from a terminal: a suite started in the background (`cmd &` without job control) ignores
+    # SIGINT, and a child inherits an ignored signal
+    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     seen = []
     reader = threading.Thread(target=lambda: seen.extend(iter(lambda: process.stderr.read(1), "")), daemon=True)
     reader.start()
@@ -393,8 +394,9 @@ def test_sigint_to_a_real_evaluation_keeps_its_finished_episodes(runs, tmp_path)
         time.sleep(0.2)
     assert process.poll() is None, "the evaluation ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=60) == 130
+    code = process.wait(timeout=60)
     reader.join(timeout=5)
+    assert code == 130, "".join(seen)[-2000:]
     partial = json.loads((tmp_path / "r.partial.json").read_text())
     assert len(partial["episodes_detail"]) >= 1 and partial["interrupted"] and not out.exists()
     assert "finished episodes are in" in "".join(seen)
