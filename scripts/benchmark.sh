@@ -15,9 +15,10 @@
 # report made with other rollout settings is made again); the comparison treats training runs as the units
 # (evaluate.py --compare with comma-separated runs); with TOUCH_OFF=1 the first-seed
 # visual-tactile policy again with its pads reading no deformation (ablation/); the paired
-# outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves of the first seed's runs on
-# 20 diagnostic episodes (seeds 5000-5019) in curves/; VIDEOS rollout videos of each first-seed
-# policy (their own short evaluation, since rendering the visual meshes costs more than the
+# outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves on 20 diagnostic
+# episodes (seeds 5000-5019) in curves/, of the first seed whose training runs are on this machine (a
+# fresh machine that skipped the committed seeds has only the later ones); VIDEOS rollout videos of each
+# first-seed policy (their own short evaluation, since rendering the visual meshes costs more than the
 # simulation). POST=0 stops after the seeds' reports. Every stage resumes where it stopped.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
@@ -79,11 +80,17 @@ for task in ${tasks[@]}; do
   else
     .venv/bin/python -m vihateleop_policy.outcomes "$results" > /dev/null
   fi
-  if [ -d "runs/${tag}_vision_s${seeds[0]}/checkpoints" ] && [ -d "runs/${tag}_visual_tactile_s${seeds[0]}/checkpoints" ]; then
-    .venv/bin/vihateleop-curve "runs/${tag}_vision_s${seeds[0]}" "runs/${tag}_visual_tactile_s${seeds[0]}" \
+  curve_seed=""  # the first seed whose training runs (with their intermediate checkpoints) are on this machine
+  for seed in "${seeds[@]}"; do
+    if [ -d "runs/${tag}_vision_s${seed}/checkpoints" ] && [ -d "runs/${tag}_visual_tactile_s${seed}/checkpoints" ]; then
+      curve_seed="$seed"; break
+    fi
+  done
+  if [ -n "$curve_seed" ]; then
+    .venv/bin/vihateleop-curve "runs/${tag}_vision_s${curve_seed}" "runs/${tag}_visual_tactile_s${curve_seed}" \
       --episodes 20 --seed 5000 --workers 2 --every 4 "${blend[@]}" --out "$results/curves"
   else
-    echo "benchmark.sh: no curves for $tag (the first seed's training runs, with their intermediate checkpoints, are not on this machine)" >&2
+    echo "benchmark.sh: no curves for $tag (no seed's training runs, with their intermediate checkpoints, are on this machine)" >&2
   fi
   if [ "$videos" -gt 0 ]; then
     for modality in vision visual_tactile; do
