@@ -13,8 +13,8 @@ Single mode writes one JSON; comparison mode writes `comparison.json`, `table.md
 paper's table V: success rates with 95% Wilson intervals, the difference, McNemar's exact test on
 the seed-paired outcomes and Fisher's exact test), `success.png` and `videos/<run>/`. An evaluation
 or a comparison that is run again reuses a policy's finished report when it is for the same
-checkpoint (SHA-1 of its weights), task, seeds, workers and rollout settings (a single evaluation
-asking for videos rolls out again), so an interrupted comparison resumes with the policy it was on.
+checkpoint (SHA-1 of its weights), task, seeds, workers and rollout settings, with the videos asked
+for already written, so an interrupted comparison resumes with the policy it was on.
 
 `--touch-off` evaluates a visual-tactile policy with its pads reading no deformation (the taxels
 keep their kinematic positions): the policy's own ablation of touch, reported with `touch_off`.
@@ -44,7 +44,7 @@ from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
-from vihateleop_policy.rollout import EvaluationInterrupted, RolloutSettings, checkpoint_sha1, run_episodes, summarise, timestamp
+from vihateleop_policy.rollout import EvaluationInterrupted, RolloutSettings, checkpoint_sha1, clip_path, run_episodes, summarise, timestamp
 
 
 def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -90,6 +90,13 @@ def finished_report(path: Path, run: str | Path, task: str | None, episodes: int
             and all(resolved(key, report.get(key, BEFORE_TOUCH_OFF.get(key))) == resolved(key, value)
                     for key, value in settings.as_report().items()))  # fmt: skip
     return report if same else None
+
+
+def reusable_report(path: Path, run: str | Path, args: argparse.Namespace, video_dir: Path) -> dict[str, Any] | None:
+    """The finished report at `path` for this request (`finished_report`), if the videos it asks for are there too."""
+    previous = finished_report(path, run, args.task, args.episodes, args.seed, args.workers, rollout_settings(args), args.backend)
+    clips = [clip_path(video_dir, i, args.seed) for i in range(min(args.videos, args.episodes))]
+    return previous if previous is not None and all(clip.is_file() for clip in clips) else None
 
 
 def check_request(run: str | Path, task: str | None, episodes: int, seed: int, workers: int, videos: int = 0,
@@ -172,13 +179,13 @@ def _writable(folder: Path) -> None:
 def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """The run's report in `out/<name>.json`: reused when finished for this checkpoint, else made."""
     name = Path(run).name
-    settings = rollout_settings(args)
-    previous = finished_report(out / f"{name}.json", run, args.task, args.episodes, args.seed, args.workers, settings, args.backend)
+    video_dir = out / "videos" / name
+    previous = reusable_report(out / f"{name}.json", run, args, video_dir)
     if previous is not None:
         print(f"{run}: reusing its finished report {out / f'{name}.json'}")
         return previous
-    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, out / "videos" / name if args.videos else None,
-                      settings, args.device, args.backend, args.address)  # fmt: skip
+    report = evaluate(run, args.task, args.episodes, args.seed, args.workers, args.videos, video_dir if args.videos else None,
+                      rollout_settings(args), args.device, args.backend, args.address)  # fmt: skip
     write_json(out / f"{name}.json", report)
     return report
 
@@ -217,14 +224,14 @@ def evaluate_one(args: argparse.Namespace) -> int:
     check_request(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos, args.unknown_demo_seeds,
                   args.touch_off)  # fmt: skip
     _writable(out.parent)
-    previous = None if args.videos else finished_report(out, args.policy, args.task, args.episodes, args.seed, args.workers,
-                                                        rollout_settings(args), args.backend)  # fmt: skip
-    if previous is not None:  # the same checkpoint, seeds, batch size and rollout settings: nothing to roll out
+    video_dir = out.with_suffix("") / "videos"
+    previous = reusable_report(out, args.policy, args, video_dir)
+    if previous is not None:  # the same checkpoint, seeds, batch size, rollout settings and videos: nothing to roll out
         print(f"evaluate.py: {out} already holds this evaluation; kept it (delete it to evaluate again)", file=sys.stderr)
         print(json.dumps({"task": previous["task"], **previous["summary"], "out": str(out)}, indent=2))
         return 0
     report = evaluate(args.policy, args.task, args.episodes, args.seed, args.workers, args.videos,
-                      out.with_suffix("") / "videos" if args.videos else None, rollout_settings(args),
+                      video_dir if args.videos else None, rollout_settings(args),
                       args.device, args.backend, args.address)  # fmt: skip
     write_json(out, report)
     print(json.dumps({"task": report["task"], **report["summary"], "out": str(out)}, indent=2))

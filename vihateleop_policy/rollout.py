@@ -322,13 +322,18 @@ def run_episodes(
     return results
 
 
+def clip_path(video_dir: Path, index: int, seed: int) -> Path:
+    """Where episode `index` of an evaluation starting at `seed` has its video."""
+    return Path(video_dir) / f"episode_{index:04d}_seed{seed + index}.mp4"
+
+
 def _write_clips(video_dir: Path, clips: dict[int, list[np.ndarray]], seed: int) -> None:
     """Episode index -> frames (every second step), as 10 fps MP4 files."""
     import imageio.v2 as imageio
 
     for index, clip in clips.items():
         video_dir.mkdir(parents=True, exist_ok=True)
-        imageio.mimwrite(video_dir / f"episode_{index:04d}_seed{seed + index}.mp4", clip, fps=10, macro_block_size=8)
+        imageio.mimwrite(clip_path(video_dir, index, seed), clip, fps=10, macro_block_size=8)
 
 
 def _run_on_ray(checkpoint, task, episodes, seed, workers, progress, max_steps, settings, device, address):

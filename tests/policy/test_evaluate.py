@@ -241,7 +241,7 @@ def test_ctrl_c_keeps_the_finished_episodes(runs, tmp_path, monkeypatch, capsys)
     assert not out.exists() and "interrupted" in capsys.readouterr().err
 
 
-def test_a_finished_evaluation_is_kept_and_another_setting_is_evaluated(runs, tmp_path, monkeypatch, capsys):
+def test_a_finished_evaluation_is_kept_and_another_setting_or_a_missing_video_is_evaluated(runs, tmp_path, monkeypatch, capsys):
     import vihateleop_policy.rollout as rollout
 
     calls = []
@@ -255,6 +255,12 @@ def test_a_finished_evaluation_is_kept_and_another_setting_is_evaluated(runs, tm
     assert "kept it" in capsys.readouterr().err
     assert evaluate_cli.main(argv + ["--blend-steps", "1"]) == 0 and len(calls) == 2
     assert json.loads(out.read_text())["blend_steps"] == 1
+    with_video = argv + ["--blend-steps", "1", "--videos", "1"]
+    clip = tmp_path / "r" / "videos" / "episode_0000_seed1000.mp4"
+    assert evaluate_cli.main(with_video) == 0 and len(calls) == 3 and clip.is_file()  # finished, but without its video
+    assert evaluate_cli.main(with_video) == 0 and len(calls) == 3  # kept, video and all
+    clip.unlink()
+    assert evaluate_cli.main(with_video) == 0 and len(calls) == 4 and clip.is_file()
 
 
 def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
