@@ -44,7 +44,9 @@ from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
 )
-from vihateleop_policy.rollout import EvaluationInterrupted, RolloutSettings, checkpoint_sha1, clip_path, run_episodes, summarise, timestamp
+from vihateleop_policy.rollout import (
+    EvaluationInterrupted, RolloutSettings, checkpoint_sha1, clip_path, run_episodes, summarise, timestamp,
+)
 
 
 def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
