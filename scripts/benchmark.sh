@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
-#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  CONFIG=configs/policy/cpu-small.yaml
+#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1
+#   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in colour)
 #   BLEND_STEPS=4 (0 for PegInHole)  POST=1
 # Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
@@ -29,7 +30,6 @@ episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
 post="${POST:-1}"
-config="${CONFIG:-configs/policy/cpu-small.yaml}"
 source_kind="${SOURCE:-operator}"
 mkdir -p logs
 for task in ${tasks[@]}; do
@@ -43,6 +43,8 @@ for task in ${tasks[@]}; do
   fi
   data="datasets/lerobot/${tag}"
   default_blend=4; [ "$task" = PegInHole ] && default_blend=0  # blending did not help the insertion (diagnostics/)
+  default_config=configs/policy/cpu-small.yaml; [ "$task" = CubeStack ] && default_config=configs/policy/cpu-small-rgb.yaml
+  config="${CONFIG:-$default_config}"
   blend=(--blend-steps "${BLEND_STEPS:-$default_blend}")
   results="results/benchmark/${tag}"
   .venv/bin/vihateleop-collect --task "$task" --episodes 50 --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null

@@ -18,6 +18,7 @@ Dict of float32 arrays (P pads = 3 per arm, N points, H x W taxels):
 | --- | --- | --- |
 | agent_pos | (23,) or (46,) | rad, joint positions in action order |
 | point_cloud | (N, 3) | m, robot base frame (bimanual: the frame midway between the bases) |
+| point_cloud_rgb | (N, 3) | 0-1, colour of the surface each cloud point lies on (flat, unlit) |
 | tactile | (P, H, W) | mm, pad deformation maps, pads thumb, index, middle per arm |
 | tactile_points | (P*H*W, 4) | m (xyz, same frame as point_cloud) + mm (deformation) |
 | pixels | (h, w, 3) uint8 | front camera image, only with `include_pixels=True` |
@@ -169,6 +170,7 @@ class ViHaTeleopEnv(gym.Env):
         spaces = {
             "agent_pos": gym.spaces.Box(low - _JOINT_MARGIN_RAD, high + _JOINT_MARGIN_RAD, dtype=np.float32),
             "point_cloud": gym.spaces.Box(crop_lo.copy(), crop_hi.copy(), dtype=np.float32),
+            "point_cloud_rgb": gym.spaces.Box(0.0, 1.0, shape=(num_points, 3), dtype=np.float32),
             "tactile": gym.spaces.Box(0.0, gel_max, shape=(P, rows, cols), dtype=np.float32),
             "tactile_points": gym.spaces.Box(taxel_lo, taxel_hi, dtype=np.float32),
         }
@@ -378,9 +380,11 @@ class ViHaTeleopEnv(gym.Env):
 
     def _observe(self) -> dict[str, np.ndarray]:
         reading = self.tactile.read(self.data)
+        cloud, cloud_rgb = self.camera.read_coloured(self.data)
         obs = {
             "agent_pos": self.joint_positions().astype(np.float32),
-            "point_cloud": self.camera.read(self.data),
+            "point_cloud": cloud,
+            "point_cloud_rgb": cloud_rgb,
             "tactile": reading.deformation_mm,
             "tactile_points": reading.points,
         }

@@ -9,12 +9,15 @@ from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 
 POINT_CLOUD = "observation.point_cloud"
+POINT_RGB = "observation.point_cloud_rgb"
 TACTILE_POINTS = "observation.tactile_points"
 STATE = "observation.state"
 ENV_STATE = "observation.environment_state"
 SCENE_CLOUD = "observation.point_cloud.episode_start"
 """The point cloud of the episode's first frame (`scene_context`): the data loader and the policy's
 queues provide it; it is not a dataset column."""
+SCENE_RGB = "observation.point_cloud_rgb.episode_start"
+"""The colours of `SCENE_CLOUD` (with `point_colour`)."""
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -51,6 +54,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         tactile_encoding: "cloud", "contact" or "cloud+contact" (above).
         contact_feature_dim: width of the contact-feature MLP.
         contact_threshold_mm: a taxel deformed more than this counts towards the contact area.
+        point_colour: give every visual point its RGB (`observation.point_cloud_rgb`, 0-1) as three
+            more point features (0 for taxels); needs a dataset recorded with colours. Where
+            objects differ only in colour (the cubes of CubeStack) an xyz cloud cannot tell them apart.
         scene_context: also condition on the episode's first point cloud (`SCENE_CLOUD`, through
             the same point encoder): the scene as it was before the hand moved in, so static
             targets (a hole, a basket) stay in view when the hand and the object cover them.
@@ -97,6 +103,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         }
     )
 
+    point_colour: bool = False
     scene_context: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
@@ -196,8 +203,13 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return self.uses_tactile and "contact" in self.tactile_encoding
 
     @property
+    def cloud_keys(self) -> tuple[str, ...]:
+        """The visual cloud's inputs: its points and, with `point_colour`, their colours."""
+        return (POINT_CLOUD, POINT_RGB) if self.point_colour else (POINT_CLOUD,)
+
+    @property
     def required_inputs(self) -> tuple[str, ...]:
-        inputs = (STATE, POINT_CLOUD, TACTILE_POINTS) if self.uses_tactile else (STATE, POINT_CLOUD)
+        inputs = (STATE, *self.cloud_keys) + ((TACTILE_POINTS,) if self.uses_tactile else ())
         return inputs + ((ENV_STATE,) if self.privileged_state else ())
 
     def validate_features(self) -> None:
@@ -208,6 +220,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("the policy needs an 'action' output feature")
         if self.input_features[POINT_CLOUD].shape[-1] != 3:
             raise ValueError(f"{POINT_CLOUD} must be (N, 3), got {self.input_features[POINT_CLOUD].shape}")
+        if self.point_colour and self.input_features[POINT_RGB].shape != self.input_features[POINT_CLOUD].shape:
+            raise ValueError(f"{POINT_RGB} must be shaped like {POINT_CLOUD} {self.input_features[POINT_CLOUD].shape}, "
+                             f"got {self.input_features[POINT_RGB].shape}")  # fmt: skip
         if self.uses_tactile and self.input_features[TACTILE_POINTS].shape[-1] != 4:
             raise ValueError(f"{TACTILE_POINTS} must be (M, 4), got {self.input_features[TACTILE_POINTS].shape}")
         if self.uses_tactile and self.tactile_grid is not None:
@@ -218,8 +233,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     @property
     def batch_keys(self) -> tuple[str, ...]:
         """What a training batch must hold besides the action: the inputs and, with
-        `scene_context`, the episode's first cloud."""
-        return self.required_inputs + ((SCENE_CLOUD,) if self.scene_context else ())
+        `scene_context`, the episode's first cloud (and its colours)."""
+        return self.required_inputs + (tuple(f"{k}.episode_start" for k in self.cloud_keys) if self.scene_context else ())
 
     @property
     def observation_delta_indices(self) -> list[int]:
@@ -243,17 +258,21 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
 
 
-def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False) -> tuple[dict, dict]:
+def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False,
+                    point_colour: bool = False) -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
-    (and the ground-truth environment state, for the privileged diagnostic)."""
+    (with the cloud's colours, and the ground-truth environment state for the privileged diagnostic)."""
     from lerobot.configs.types import PolicyFeature
 
-    wanted = [STATE, POINT_CLOUD] + ([TACTILE_POINTS] if modality == "visual_tactile" else []) + ([ENV_STATE] if privileged_state else [])
+    wanted = ([STATE, POINT_CLOUD] + ([POINT_RGB] if point_colour else []) + ([TACTILE_POINTS] if modality == "visual_tactile" else [])
+              + ([ENV_STATE] if privileged_state else []))  # fmt: skip
     missing = [k for k in wanted + [ACTION] if k not in dataset_features]
     if missing:
-        raise KeyError(f"the dataset lacks {missing} needed by the {modality} policy; it has {sorted(dataset_features)}")
+        hint = " (a dataset recorded before the cloud had colours: collect and convert it again)" if POINT_RGB in missing else ""
+        raise KeyError(f"the dataset lacks {missing} needed by the {modality} policy{hint}; it has {sorted(dataset_features)}")
     # The environment state is normalised like the joint state (min-max from the dataset statistics).
-    kinds = {STATE: FeatureType.STATE, ENV_STATE: FeatureType.STATE, POINT_CLOUD: FeatureType.ENV, TACTILE_POINTS: FeatureType.ENV}
+    kinds = {STATE: FeatureType.STATE, ENV_STATE: FeatureType.STATE, POINT_CLOUD: FeatureType.ENV, POINT_RGB: FeatureType.ENV,
+             TACTILE_POINTS: FeatureType.ENV}  # fmt: skip
     inputs = {k: PolicyFeature(type=kinds[k], shape=tuple(dataset_features[k]["shape"])) for k in wanted}
     outputs = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=tuple(dataset_features[ACTION]["shape"]))}
     return inputs, outputs

@@ -10,6 +10,8 @@ from torch import Tensor, nn
 
 POINT_FEATURES = 6
 """Per fused point: x, y, z (normalised), one-hot visual, one-hot tactile, deformation (normalised)."""
+COLOUR_FEATURES = 3
+"""Per fused point with colours: r, g, b (0-1; 0 for taxels), after the `POINT_FEATURES`."""
 
 
 def fuse_points(
@@ -18,12 +20,15 @@ def fuse_points(
     workspace_min: Tensor,
     workspace_max: Tensor,
     deformation_full_scale_mm: float,
+    visual_rgb: Tensor | None = None,
 ) -> Tensor:
-    """One point set per observation: (B, N, 3) visual + (B, M, 4) tactile -> (B, N + M, 6).
+    """One point set per observation: (B, N, 3) visual + (B, M, 4) tactile -> (B, N + M, 6),
+    or (B, N + M, 9) with the visual points' colours `visual_rgb` (B, N, 3).
 
     xyz' = 2 (xyz - lo) / (hi - lo) - 1 with one (lo, hi) for both kinds of points; type one-hot
-    [1, 0] visual, [0, 1] tactile; deformation / full scale (0 for visual points). No padding:
-    the visual cloud is already farthest-point sampled to N points by the sensor.
+    [1, 0] visual, [0, 1] tactile; deformation / full scale (0 for visual points); rgb as given
+    (0 for taxels). No padding: the visual cloud is already farthest-point sampled to N points by
+    the sensor.
     """
     scale = 2.0 / (workspace_max - workspace_min)
 
@@ -31,13 +36,16 @@ def fuse_points(
         return (p - workspace_min) * scale - 1.0
 
     B, N, _ = visual_xyz.shape
-    visual = torch.cat([xyz(visual_xyz), visual_xyz.new_tensor([1.0, 0.0, 0.0]).expand(B, N, 3)], dim=-1)
+    visual = [xyz(visual_xyz), visual_xyz.new_tensor([1.0, 0.0, 0.0]).expand(B, N, 3)]
+    visual = torch.cat(visual + ([visual_rgb] if visual_rgb is not None else []), dim=-1)
     if tactile_xyzd is None:
         return visual
     M = tactile_xyzd.shape[1]
     kind = tactile_xyzd.new_tensor([0.0, 1.0]).expand(B, M, 2)
-    tactile = torch.cat([xyz(tactile_xyzd[..., :3]), kind, tactile_xyzd[..., 3:4] / deformation_full_scale_mm], dim=-1)
-    return torch.cat([visual, tactile], dim=1)
+    tactile = [xyz(tactile_xyzd[..., :3]), kind, tactile_xyzd[..., 3:4] / deformation_full_scale_mm]
+    if visual_rgb is not None:
+        tactile.append(tactile_xyzd.new_zeros(B, M, COLOUR_FEATURES))
+    return torch.cat([visual, torch.cat(tactile, dim=-1)], dim=1)
 
 
 def pool_taxels(taxels: Tensor, grid: tuple[int, int, int], k: int) -> Tensor:
@@ -105,7 +113,7 @@ class ContactEncoder(nn.Module):
 class PointEncoder(nn.Module):
     """Per-point MLP (Linear + LayerNorm + ReLU per width), max-pool over points, projection.
 
-    (B, P, 6) -> (B, out_dim). Max-pooling makes it invariant to the order of the points.
+    (B, P, in_dim) -> (B, out_dim). Max-pooling makes it invariant to the order of the points.
     """
 
     def __init__(self, dims: Sequence[int], out_dim: int, in_dim: int = POINT_FEATURES):

@@ -7,6 +7,7 @@ job) and raw point clouds in metres:
 
     observation.state           (B, n_obs_steps, S)
     observation.point_cloud     (B, n_obs_steps, N, 3)
+    observation.point_cloud_rgb (B, n_obs_steps, N, 3)   with point_colour only
     observation.tactile_points  (B, n_obs_steps, M, 4)   visual-tactile only
     action                      (B, horizon, A)           training only
 """
@@ -21,8 +22,12 @@ from diffusers import DDIMScheduler, DDPMScheduler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
-from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, SCENE_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
-from vihateleop_policy.encoder import ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels
+from vihateleop_policy.configuration_vitac import (
+    ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
+)  # fmt: skip
+from vihateleop_policy.encoder import (
+    COLOUR_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels,
+)  # fmt: skip
 from vihateleop_policy.unet import ConditionalUnet1D
 
 
@@ -34,7 +39,8 @@ class ViTacDiffusionModel(nn.Module):
         if config.privileged_state:
             state_dim += config.input_features[ENV_STATE].shape[0]
         self.action_dim = config.output_features[ACTION].shape[0]
-        self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim)
+        point_dim = POINT_FEATURES + (COLOUR_FEATURES if config.point_colour else 0)
+        self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim, point_dim)
         self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
         step_dim = config.point_feature_dim + config.state_feature_dim
         if config.uses_contact_features:
@@ -85,12 +91,13 @@ class ViTacDiffusionModel(nn.Module):
         """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""
         c = self.config
         cloud = batch[POINT_CLOUD][:, :, : c.num_visual_points]
+        rgb = batch[POINT_RGB][:, :, : c.num_visual_points].flatten(0, 1) if c.point_colour else None
         B, T = cloud.shape[:2]
         taxels = batch[TACTILE_POINTS].flatten(0, 1) if c.uses_tactile else None
         fused = None
         if c.uses_tactile_cloud:
             fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
-        points = fuse_points(cloud.flatten(0, 1), fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm)
+        points = fuse_points(cloud.flatten(0, 1), fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, rgb)
         state = batch[STATE].flatten(0, 1)
         if c.privileged_state:
             state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
@@ -102,8 +109,9 @@ class ViTacDiffusionModel(nn.Module):
             parts.append(self.contact_encoder(contacts))
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
+            scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None
             scene = fuse_points(batch[SCENE_CLOUD][:, : c.num_visual_points], None, self.workspace_min, self.workspace_max,
-                                c.deformation_full_scale_mm)  # fmt: skip
+                                c.deformation_full_scale_mm, scene_rgb)  # fmt: skip
             features = torch.cat([features, self.point_encoder(scene)], dim=-1)
         return features
 
@@ -169,13 +177,13 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         """Clear the queues (and the episode's first cloud); call at every episode start."""
         self._queues = {key: deque(maxlen=self.config.n_obs_steps) for key in self.observation_keys}
         self._queues[ACTION] = deque(maxlen=self.config.n_action_steps)
-        self._scene: Tensor | None = None
+        self._scene: dict[str, Tensor] | None = None  # the episode's first cloud (and colours), keyed as in a batch
         self._unexecuted: Tensor | None = None  # the last chunk's predictions past its executed part
 
     def _stacked_observations(self) -> dict[str, Tensor]:
         out = {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
         if self.config.scene_context:
-            out[SCENE_CLOUD] = self._scene
+            out.update(self._scene)
         return out
 
     @torch.no_grad()
@@ -198,7 +206,7 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         if missing:
             raise KeyError(f"observation lacks {missing} (the {self.config.modality} policy needs {list(self.observation_keys)})")
         if self._scene is None:
-            self._scene = batch[POINT_CLOUD]
+            self._scene = {f"{key}.episode_start": batch[key] for key in self.config.cloud_keys}
         for key in self.observation_keys:
             queue = self._queues[key]
             if not queue:

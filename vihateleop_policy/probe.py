@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS
+from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS
 
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
 
@@ -120,13 +120,14 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
 
     model, c = policy.model, policy.config
     batch = preprocessor(batch)
-    last = {k: v[:, -1] for k, v in batch.items() if k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS)}
+    last = {k: v[:, -1] for k, v in batch.items() if k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS)}
     taxels = last.get(TACTILE_POINTS)
     fused = None
     if c.uses_tactile_cloud:
         fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
+    rgb = last[POINT_RGB][:, : c.num_visual_points] if c.point_colour else None
     points = fuse_points(last[POINT_CLOUD][:, : c.num_visual_points], fused, model.workspace_min, model.workspace_max,
-                         c.deformation_full_scale_mm)  # fmt: skip
+                         c.deformation_full_scale_mm, rgb)  # fmt: skip
     state = last[STATE] if not c.privileged_state else torch.cat([last[STATE], last[ENV_STATE]], dim=-1)
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
            "condition": model.encode(batch)}  # fmt: skip
@@ -182,9 +183,9 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     recorded = json.loads(info.read_text())["features"]
     if ENV_STATE not in recorded:
         raise ValueError(f"{dataset} has no {ENV_STATE}: collect it again to record the ground truth")
-    keys = tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in recorded)
+    keys = tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS) if k in recorded)
     data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
-                                             episode_start_keys=(POINT_CLOUD,) if c.scene_context else ()))  # fmt: skip
+                                             episode_start_keys=c.cloud_keys if c.scene_context else ()))  # fmt: skip
     episode = data.arrays["episode_index"]
     where, goal = privileged_layout(config["task"], body)
     env_state = data.arrays[ENV_STATE]

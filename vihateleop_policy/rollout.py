@@ -33,6 +33,7 @@ from vihateleop_envs.episode import summarise as summarise_outcomes
 ENV_TO_POLICY = {
     "agent_pos": "observation.state",
     "point_cloud": "observation.point_cloud",
+    "point_cloud_rgb": "observation.point_cloud_rgb",
     "tactile_points": "observation.tactile_points",
     "privileged_state": "observation.environment_state",
 }

@@ -44,7 +44,7 @@ from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
-from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -173,7 +173,8 @@ class Trainer:
         settings of `train` (one source: the checkpoint's config says what trained it); returns the inputs."""
         overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
-            inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")))
+            inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")),
+                                              bool(overrides.get("point_colour")))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg
@@ -194,8 +195,8 @@ class Trainer:
 
         spec = WindowSpec(
             n_obs_steps=self.policy_cfg.n_obs_steps, horizon=self.policy_cfg.horizon,
-            observation_keys=tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, TACTILE_POINTS) if k in inputs),
-            episode_start_keys=(POINT_CLOUD,) if self.policy_cfg.scene_context else (),
+            observation_keys=tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS) if k in inputs),
+            episode_start_keys=self.policy_cfg.cloud_keys if self.policy_cfg.scene_context else (),
         )  # fmt: skip
         if self.train_cfg.action_lowpass_hz is not None:
             try:

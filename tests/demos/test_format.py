@@ -67,7 +67,7 @@ def _corrupt(path, how):
         data = bytearray(path.read_bytes())
         data[len(data) // 3 : len(data) // 3 + 2048] = bytes(2048)
         path.write_bytes(bytes(data))
-    elif how in ("missing array", "nan", "wrong shape", "no metadata"):
+    elif how in ("missing array", "nan", "wrong shape", "colours unlike the cloud", "no metadata"):
         with np.load(path) as archive:
             content = {k: archive[k] for k in archive.files}
         if how == "missing array":
@@ -76,6 +76,8 @@ def _corrupt(path, how):
             content["observation.point_cloud"][2, 3, 0] = np.nan
         elif how == "wrong shape":
             content["observation.tactile_points"] = content["observation.tactile_points"][:, :5]
+        elif how == "colours unlike the cloud":
+            content["observation.point_cloud_rgb"] = np.zeros_like(content["observation.point_cloud"][:, :-1])
         else:
             del content["meta"]
         with open(path, "wb") as f:
@@ -91,6 +93,7 @@ def _corrupt(path, how):
         ("missing array", "missing arrays \\['action'\\]"),
         ("nan", "observation.point_cloud holds NaN"),
         ("wrong shape", "tactile_points"),
+        ("colours unlike the cloud", "observation.point_cloud_rgb is \\(15, 3\\) per step, the cloud \\(16, 3\\)"),
         ("no metadata", "no metadata"),
     ],
 )

@@ -34,6 +34,44 @@ def tiny_frames(episode: int):
         }
 
 
+COLOURS = np.array([[0.85, 0.2, 0.15], [0.15, 0.35, 0.85]], np.float32)
+
+
+def colour_twin_frames(episode: int):
+    """Episodes 0 and 1 (and 2, 3) see one and the same cloud, red in 0 and blue in 1; the action
+    is a target that only the colour tells apart, which the state then ramps to."""
+    rng = np.random.default_rng(0)
+    cloud = (np.array([0.5, 0.0, 0.05], np.float32) + 0.01 * rng.standard_normal((N_VISUAL, 3))).astype(np.float32)
+    rgb = np.repeat(COLOURS[episode % 2][None], N_VISUAL, axis=0)
+    target = np.array([1.0, -1.0, 0.5, -0.5], np.float32) * (1 if episode % 2 else -1)
+    for t in range(FRAMES):
+        alpha = t / (FRAMES - 1)
+        yield {
+            "observation.state": (alpha * target).astype(np.float32),
+            "observation.point_cloud": cloud,
+            "observation.point_cloud_rgb": rgb,
+            "action": target,
+        }
+
+
+def write_colour_twin_dataset(root):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (STATE_DIM,), "names": [f"q{i}" for i in range(STATE_DIM)]},
+        "observation.point_cloud": {"dtype": "float32", "shape": (N_VISUAL, 3), "names": ["point", "xyz"]},
+        "observation.point_cloud_rgb": {"dtype": "float32", "shape": (N_VISUAL, 3), "names": ["point", "rgb"]},
+        "action": {"dtype": "float32", "shape": (ACTION_DIM,), "names": [f"q{i}" for i in range(ACTION_DIM)]},
+    }
+    ds = LeRobotDataset.create("local/twins", fps=20, features=features, root=root, robot_type="test", use_videos=False, video_backend="pyav")
+    for e in range(EPISODES):
+        for frame in colour_twin_frames(e):
+            ds.add_frame(frame | {"task": "reach"})
+        ds.save_episode()
+    ds.finalize()
+    return root
+
+
 def write_tiny_dataset(root, with_tactile: bool = True):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -62,6 +100,11 @@ def tiny_dataset(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_dataset_without_tactile(tmp_path_factory):
     return write_tiny_dataset(tmp_path_factory.mktemp("tiny_vision") / "tiny", with_tactile=False)
+
+
+@pytest.fixture(scope="session")
+def colour_twin_dataset(tmp_path_factory):
+    return write_colour_twin_dataset(tmp_path_factory.mktemp("twins") / "twins")
 
 
 TINY_POLICY = dict(

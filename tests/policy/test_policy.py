@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_POLICY, tiny_frames
+from conftest import TINY_POLICY, colour_twin_frames, tiny_frames
 
 from vihateleop_policy.configuration_vitac import POINT_CLOUD, STATE, TACTILE_POINTS
 from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
@@ -87,6 +87,30 @@ def test_deformation_moves_the_visual_tactile_policy_and_not_the_vision_policy(t
             outs.append(trainer.ema.model.generate_actions(batch, noise))
         moved = (outs[0] - outs[1]).abs().max().item()
         assert (moved > 0.05) if should_move else (moved == 0.0), (trainer.policy_cfg.modality, moved)
+
+
+def test_point_colours_tell_apart_what_the_points_cannot(colour_twin_dataset, tmp_path):
+    """Red and blue twins of one cloud ask for opposite actions: with `point_colour` the policy
+    (here also with the first cloud's colours as scene context) follows the colour; without it
+    the two first observations are the same input."""
+    first_actions = {}
+    for colour in (True, False):
+        settings = TINY_POLICY | {"point_colour": colour, "scene_context": True}
+        trainer = Trainer(colour_twin_dataset, tmp_path / f"colour_{colour}", "vision", settings, FAST, "cpu")
+        trainer.run(progress=False)
+        policy = ViTacDiffusionPolicy.from_pretrained(trainer.out / "final")
+        actions = []
+        for episode in range(2):
+            policy.reset()
+            frame = next(colour_twin_frames(episode))
+            torch.manual_seed(0)
+            obs = trainer.preprocessor({k: torch.from_numpy(frame[k])[None] for k in policy.observation_keys})
+            actions.append(trainer.postprocessor(policy.select_action(obs))[0])
+        first_actions[colour] = actions
+    for episode, action in enumerate(first_actions[True]):
+        want = torch.from_numpy(next(colour_twin_frames(episode))["action"])
+        assert (action - want).abs().max() < 0.25, (episode, action, want)
+    torch.testing.assert_close(first_actions[False][0], first_actions[False][1])
 
 
 def test_save_load_gives_the_same_actions_and_select_action_runs_the_queue(trained):
@@ -192,6 +216,8 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tiny_dataset, tmp_path / "d", "visual_tactile", TINY_POLICY, FAST, "cpu").run(resume=True, progress=False)
     with pytest.raises(TrainingError, match=r"train.action_lowpass_hz must lie in \(0, 10.0\) Hz"):
         Trainer(tiny_dataset, tmp_path / "f", "vision", TINY_POLICY, dataclasses.replace(FAST, action_lowpass_hz=15.0), "cpu")
+    with pytest.raises(TrainingError, match="lacks \\['observation.point_cloud_rgb'\\].*collect and convert it again"):
+        Trainer(tiny_dataset, tmp_path / "g", "vision", TINY_POLICY | {"point_colour": True}, FAST, "cpu")
     with pytest.raises(TrainingError, match="not a complete local LeRobot dataset"):
         Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")
 

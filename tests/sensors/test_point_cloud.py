@@ -49,6 +49,22 @@ def test_points_of_a_known_box_lie_on_its_faces(box_scene):
     assert on_top.sum() > 100 and on_front.sum() > 100
 
 
+def test_each_point_carries_the_colour_of_the_surface_it_lies_on(grasp_scene):
+    """The grasped cube is blue (scene_helpers), the hand dark grey, the arm light grey."""
+    model, data, _ = grasp_scene
+    camera = PointCloudCamera(model)
+    cloud, rgb = camera.read_coloured(data)
+    np.testing.assert_array_equal(cloud, camera.read(data))
+    assert rgb.shape == cloud.shape and rgb.dtype == np.float32
+    cube = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "cube")
+    local = (cloud - data.geom_xpos[cube]) @ data.geom_xmat[cube].reshape(3, 3)
+    on_cube = np.all(np.abs(local) < model.geom_size[cube] + 1e-4, axis=1)
+    assert 20 < on_cube.sum() < len(cloud)
+    np.testing.assert_allclose(rgb[on_cube], np.broadcast_to(model.geom_rgba[cube, :3], rgb[on_cube].shape), atol=1e-6)
+    others = {tuple(np.round(c, 3)) for c in rgb[~on_cube]}
+    assert others and tuple(np.round(model.geom_rgba[cube, :3], 3)) not in others
+
+
 def test_crop_removes_table_and_floor(box_scene):
     model, data, _ = box_scene
     config = PointCloudConfig()

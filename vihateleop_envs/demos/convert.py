@@ -15,6 +15,7 @@ Features (shapes fixed per dataset, from the first episode):
 | --- | --- | --- |
 | observation.state | (A,) | observation.agent_pos, names = joint names |
 | observation.point_cloud | (N, 3) | observation.point_cloud |
+| observation.point_cloud_rgb | (N, 3) | observation.point_cloud_rgb (when recorded) |
 | observation.tactile | (P, H, W) | observation.tactile |
 | observation.tactile_points | (P*H*W, 4) | observation.tactile_points |
 | observation.pad_force | (P,) | pad_force_n |
@@ -26,7 +27,7 @@ Features (shapes fixed per dataset, from the first episode):
 | operator.wrist_pose, operator.keypoints, operator.engaged, haptics.duty | as raw | teleop demos only |
 
 Each episode's task string is the env's `task_description`. LeRobot computes the statistics,
-per channel (last axis): x, y, z for the point cloud, x, y, z, deformation for the taxels.
+per channel (last axis): x, y, z for the point cloud, r, g, b for its colours, x, y, z, deformation for the taxels.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ logger = logging.getLogger("vihateleop.convert")
 RAW_TO_FEATURE = {
     "observation.agent_pos": "observation.state",
     "observation.point_cloud": "observation.point_cloud",
+    "observation.point_cloud_rgb": "observation.point_cloud_rgb",
     "observation.tactile": "observation.tactile",
     "observation.tactile_points": "observation.tactile_points",
     "pad_force_n": "observation.pad_force",
@@ -70,6 +72,7 @@ RAW_TO_FEATURE = {
 }
 _DIM_NAMES = {
     "observation.point_cloud": ["point", "xyz"],
+    "observation.point_cloud_rgb": ["point", "rgb"],
     "observation.tactile": ["pad", "row", "col"],
     "observation.tactile_points": ["taxel", "xyz_deformation"],
     "observation.images.front": ["height", "width", "channels"],

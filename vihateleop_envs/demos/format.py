@@ -10,6 +10,7 @@ Arrays (float32 unless stated):
 | --- | --- | --- |
 | observation.agent_pos | (T, A) | joint positions, rad (A = 23, or 46 bimanual) |
 | observation.point_cloud | (T, N, 3) | front-camera cloud, m, robot base frame |
+| observation.point_cloud_rgb | (T, N, 3) | colour of each cloud point, 0-1 (absent in episodes recorded before it) |
 | observation.tactile | (T, P, H, W) | pad deformation, mm |
 | observation.tactile_points | (T, P*H*W, 4) | taxel xyz (m) + deformation (mm) |
 | observation.pixels | (T, h, w, 3) uint8 | optional front-camera RGB |
@@ -67,6 +68,7 @@ REQUIRED_KEYS: tuple[str, ...] = (
     "pad_force_n",
 )
 OPTIONAL_KEYS: tuple[str, ...] = (
+    "observation.point_cloud_rgb",
     "observation.pixels",
     "observation.privileged_state",
     "peak_finger_force_n",
@@ -147,6 +149,9 @@ def validate(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str | None:
         return f"observation.tactile_points is {arrays['observation.tactile_points'].shape[1:]} per step, expected {(P * H * W, 4)}"
     if arrays["observation.point_cloud"].ndim != 3 or arrays["observation.point_cloud"].shape[2] != 3:
         return f"observation.point_cloud is {arrays['observation.point_cloud'].shape[1:]} per step, expected (N, 3)"
+    rgb = arrays.get("observation.point_cloud_rgb")
+    if rgb is not None and rgb.shape != arrays["observation.point_cloud"].shape:
+        return f"observation.point_cloud_rgb is {rgb.shape[1:]} per step, the cloud {arrays['observation.point_cloud'].shape[1:]}"
     return None
 
 

@@ -1,7 +1,7 @@
 """Observation sensors: the scene point cloud and the 9DTact-like tactile proxy."""
 
 from vihateleop_envs.sensors.gel import GelLaw
-from vihateleop_envs.sensors.point_cloud import PointCloudCamera, PointCloudConfig, farthest_point_sample
+from vihateleop_envs.sensors.point_cloud import PointCloudCamera, PointCloudConfig, farthest_point_order, farthest_point_sample
 from vihateleop_envs.sensors.tactile import TactileConfig, TactileReading, TactileSensor
 
 __all__ = [
@@ -11,5 +11,6 @@ __all__ = [
     "TactileConfig",
     "TactileReading",
     "TactileSensor",
+    "farthest_point_order",
     "farthest_point_sample",
 ]

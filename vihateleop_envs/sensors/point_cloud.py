@@ -22,6 +22,11 @@ Frames and units: points in metres, world frame (the robot base frame of the sin
 the midway frame of the bimanual one). If fewer than `num_points` points survive the crop, the
 cloud holds all of them in farthest-point order, repeated cyclically (no fake points), so its
 first k points are an FPS sample of k whatever the count; an empty crop gives the crop box centre.
+
+Colour: an RGB-D camera registers colour to depth, so each point also carries the RGB (0-1) of the
+surface its ray hit: the geom's flat colour (its material's where it has one), without lighting or
+texture (`read_coloured`; black for the empty-crop fill). The cubes of CubeStack differ only in
+colour; an xyz cloud cannot tell which one goes at the bottom.
 """
 
 from __future__ import annotations
@@ -144,6 +149,9 @@ class PointCloudCamera:
         self._rect_max = np.array([rows, rows, cols, cols])
         all_rows, all_cols = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
         self._all_rows, self._all_cols = all_rows.ravel(), all_cols.ravel()
+        matid = model.geom_matid
+        self._geom_rgb = np.where((matid >= 0)[:, None], model.mat_rgba[np.maximum(matid, 0), :3], model.geom_rgba[:, :3])
+        self._geom_rgb = self._geom_rgb.astype(np.float32)
         self.last_num_rays = 0
         self.last_num_cropped = 0
 
@@ -201,14 +209,15 @@ class PointCloudCamera:
         rr, cc = np.nonzero(window)
         return rr + r_lo, cc + c_lo
 
-    def cropped_points(self, data: mujoco.MjData) -> np.ndarray:
-        """All ray hits inside the crop box, (M, 3) float64, world frame, before sampling."""
+    def cropped_hits(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """All ray hits inside the crop box before sampling: points (M, 3) float64, world frame,
+        and the geom each hit, (M,) int."""
         rr, cc = self.sampled_pixels(data)
         n = len(rr)
         self.last_num_rays = n
         if n == 0:
             self.last_num_cropped = 0
-            return np.zeros((0, 3))
+            return np.zeros((0, 3)), np.zeros(0, np.int64)
         cam_pos, cam_R = self.camera_pose(data)
         dirs = np.ascontiguousarray(self._rays_cam[rr, cc] @ cam_R.T)
         geomid = np.empty(n, np.int32)
@@ -220,32 +229,51 @@ class PointCloudCamera:
         hit = geomid >= 0
         points = cam_pos + dirs[hit] * dist[hit, None]
         keep = np.all((points >= self._crop_min) & (points <= self._crop_max), axis=1)
-        points = points[keep]
-        self.last_num_cropped = len(points)
-        return points
+        self.last_num_cropped = int(keep.sum())
+        return points[keep], geomid[hit][keep].astype(np.int64)
+
+    def cropped_points(self, data: mujoco.MjData) -> np.ndarray:
+        """All ray hits inside the crop box, (M, 3) float64, world frame, before sampling."""
+        return self.cropped_hits(data)[0]
+
+    def read_coloured(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """The `point_cloud` and `point_cloud_rgb` observations: (num_points, 3) float32 each,
+        world frame (m) and the colour of the surface each point lies on (0-1)."""
+        points, geoms = self.cropped_hits(data)
+        n = self.config.num_points
+        if len(points) == 0:
+            centre = (self._crop_min + self._crop_max) / 2
+            return farthest_point_sample(points, n, fallback=centre), np.zeros((n, 3), np.float32)
+        order = farthest_point_order(points, n)
+        return points[order].astype(np.float32), self._geom_rgb[geoms[order]]
 
     def read(self, data: mujoco.MjData) -> np.ndarray:
         """The `point_cloud` observation: (num_points, 3) float32, world frame."""
-        centre = (self._crop_min + self._crop_max) / 2
-        return farthest_point_sample(self.cropped_points(data), self.config.num_points, fallback=centre)
+        return self.read_coloured(data)[0]
+
+
+def farthest_point_order(points: np.ndarray, num_points: int) -> np.ndarray:
+    """Indices (num_points,) into a non-empty `points` (M, 3) that make a deterministic
+    farthest-point sample in selection order: every prefix is itself a farthest-point sample.
+    With M <= num_points all points are put in farthest-point order and the order is repeated
+    cyclically (a scan-order repeat would make a prefix a strip of the image)."""
+    m = len(points)
+    if m == 0:
+        raise ValueError("farthest_point_order needs at least one point")
+    pts = np.ascontiguousarray(points, dtype=np.float32)
+    if m <= num_points:
+        order = np.asarray(fpsample.fps_sampling(pts, m, start_idx=0), dtype=np.int64) if m > 1 else np.zeros(1, np.int64)
+        return order[np.arange(num_points) % m]
+    return np.asarray(fpsample.bucket_fps_kdline_sampling(pts, num_points, 3, start_idx=0), dtype=np.int64)  # KD-tree height 3: fastest below ~5k points
 
 
 def farthest_point_sample(points: np.ndarray, num_points: int, fallback: np.ndarray | None = None) -> np.ndarray:
     """Deterministic farthest-point sampling to exactly `num_points` points, (num_points, 3) float32,
-    in selection order: every prefix of the result is itself a farthest-point sample.
-
-    With no more input points than asked for, all of them are put in farthest-point order and the
-    order is repeated cyclically (a scan-order repeat would make a prefix a strip of the image);
-    an empty input gives `fallback` (zeros if None) with a warning.
+    in selection order (`farthest_point_order`); an empty input gives `fallback` (zeros if None)
+    with a warning.
     """
-    m = len(points)
-    if m == 0:
+    if len(points) == 0:
         logger.warning("point cloud is empty after cropping; filling it with the crop box centre")
         fill = np.zeros(3) if fallback is None else np.asarray(fallback, float)
         return np.tile(fill.astype(np.float32), (num_points, 1))
-    pts = np.ascontiguousarray(points, dtype=np.float32)
-    if m <= num_points:
-        order = np.asarray(fpsample.fps_sampling(pts, m, start_idx=0), dtype=np.int64) if m > 1 else np.zeros(1, np.int64)
-        return pts[order[np.arange(num_points) % m]]
-    idx = fpsample.bucket_fps_kdline_sampling(pts, num_points, 3, start_idx=0)  # KD-tree height 3: fastest below ~5k points
-    return pts[np.asarray(idx, dtype=np.int64)]
+    return np.ascontiguousarray(points, dtype=np.float32)[farthest_point_order(points, num_points)]
