@@ -4,7 +4,8 @@
     vihateleop-view datasets/lerobot/PegInHole_operator --episode 3 --save ep3.rrd   # headless: a file
 
 What is logged, on the `frame` timeline (seconds on `time`), in the robot base frame (metres):
-- `world/point_cloud`: the camera cloud; `world/tactile_points`: the taxels, coloured by
+- `world/point_cloud`: the camera cloud, in its recorded colours (grey for a dataset recorded
+  without them); `world/tactile_points`: the taxels, coloured by
   deformation (inferno, 0 to `--full-scale-mm`), a little larger than the cloud's points;
 - `tactile/<pad>`: each pad's deformation map as an image (same colours);
 - `joints/<name>/state` and `joints/<name>/action`: joint position and target (rad), one plot per
@@ -68,7 +69,8 @@ def log_episode(columns: dict[str, np.ndarray], features: dict, fps: float, full
     for t, frame_index in enumerate(columns["frame_index"]):
         rr.set_time("frame", sequence=int(frame_index))
         rr.set_time("time", duration=float(frame_index) / fps)
-        rr.log("world/point_cloud", rr.Points3D(columns["observation.point_cloud"][t], colors=[150, 160, 175], radii=0.002))
+        cloud_rgb = columns["observation.point_cloud_rgb"][t] if "observation.point_cloud_rgb" in columns else [0.59, 0.63, 0.69]
+        rr.log("world/point_cloud", rr.Points3D(columns["observation.point_cloud"][t], colors=cloud_rgb, radii=0.002))
         if "observation.tactile_points" in columns:
             taxels = columns["observation.tactile_points"][t]
             rr.log("world/tactile_points", rr.Points3D(taxels[:, :3], colors=_colours(taxels[:, 3], full_scale_mm), radii=0.0012))
