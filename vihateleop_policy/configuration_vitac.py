@@ -28,7 +28,8 @@ TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
 class ViTacDiffusionConfig(PreTrainedConfig):
     """Visual-tactile point-cloud diffusion policy (3D-ViTac extended to a dexterous hand).
 
-    Inputs: `observation.state` (joint positions), `observation.point_cloud` (N, 3) and, for
+    Inputs: `observation.state` (joint positions), `observation.point_cloud` (N, 3), with
+    `point_colour` also `observation.point_cloud_rgb` (N, 3), and, for
     `modality="visual_tactile"`, `observation.tactile_points` (M, 4): taxel xyz + deformation
     (mm). Output: `action` chunks (horizon, A). Vision-only is the same network without tactile
     points; nothing else differs.
@@ -36,7 +37,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     Point fusion: every point becomes (x, y, z, visual, tactile, deformation) with xyz mapped by
     one affine transform from the workspace box [workspace_min_m, workspace_max_m] to [-1, 1]^3
     (shared by visual and tactile points, so a point means the same wherever it came from), the
-    one-hot type left alone, deformation / `deformation_full_scale_mm` (0 for visual points).
+    one-hot type left alone, deformation / `deformation_full_scale_mm` (0 for visual points), and
+    with `point_colour` the rgb (0-1; 0 for taxels).
     State and action are min-max normalised to [-1, 1] by LeRobot's processor from the dataset
     statistics, each range first widened about its middle to at least `min_max_floor`; point
     features are not normalised by the processor (their transform is fixed here).
