@@ -53,6 +53,7 @@ def test_lerobot_reads_back_the_raw_arrays(raw, dataset):
         rows = columns["episode_index"] == e
         np.testing.assert_array_equal(columns["observation.state"][rows], episode.arrays["observation.agent_pos"])
         np.testing.assert_array_equal(columns["observation.point_cloud"][rows], episode.arrays["observation.point_cloud"])
+        np.testing.assert_array_equal(columns["observation.point_cloud_rgb"][rows], episode.arrays["observation.point_cloud_rgb"])
         np.testing.assert_array_equal(columns["observation.tactile_points"][rows], episode.arrays["observation.tactile_points"])
         np.testing.assert_array_equal(columns["observation.tactile"][rows], episode.arrays["observation.tactile"])
         np.testing.assert_array_equal(columns["action"][rows], episode.arrays["action"])
@@ -165,7 +166,8 @@ def test_inconsistent_episodes_are_errors(raw, tmp_path, damage):
             np.savez(f, **content)
         match = "action holds NaN"
     else:
-        episode.arrays["observation.point_cloud"] = episode.arrays["observation.point_cloud"][:, :256]
+        for key in ("observation.point_cloud", "observation.point_cloud_rgb"):
+            episode.arrays[key] = episode.arrays[key][:, :256]
         write_episode(episode_path(folder, 1), episode)
         match = "inconsistent with the first episode"
     with pytest.raises(ConversionError, match=match):
