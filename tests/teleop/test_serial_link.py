@@ -117,7 +117,10 @@ def test_unplugging_never_blocks_and_the_device_is_picked_up_again(tmp_path):
         while not sink.send(np.array([4.0, 5.0, 6.0])) and time.perf_counter() < deadline:
             time.sleep(0.01)
         assert sink.connected
-        assert replugged.read() == [(4, 5, 6)]
+        # A write that timed out (False) may still have gone out, so a loaded machine can deliver
+        # the frame more than once; nothing else may arrive.
+        frames = replugged.read()
+        assert frames and set(frames) == {(4, 5, 6)}, frames
         assert sink.connections == 2
         replugged.unplug()
     finally:

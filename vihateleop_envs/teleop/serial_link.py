@@ -117,8 +117,9 @@ class HapticSink(ABC):
 
     @abstractmethod
     def send(self, duty: np.ndarray) -> bool:
-        """Deliver three duties (thumb, index, middle); True if they went out. Never raises for
-        a missing device and never blocks for long."""
+        """Deliver three duties (thumb, index, middle); True if they went out, False if they were
+        dropped or may not have (a write that timed out can still have delivered them). Never
+        raises for a missing device and never blocks for long."""
 
     def close(self) -> None:
         """Release the device (idempotent)."""
