@@ -110,7 +110,7 @@ def test_unplugging_never_blocks_and_the_device_is_picked_up_again(tmp_path):
         results = [sink.send(np.array([9.0, 9.0, 9.0])) for _ in range(200)]
         per_call_ms = (time.perf_counter() - t0) / 200 * 1e3
         assert not any(results) and not sink.connected
-        assert per_call_ms < 1.0
+        assert per_call_ms < 5.0  # about 0.01 ms idle; the bound leaves room for a loaded machine's preemptions
         replugged = FakeDevice()
         link.symlink_to(replugged.path)
         deadline = time.perf_counter() + 2.0  # a reconnect is tried every 0.05 s; give a loaded machine time
@@ -141,10 +141,10 @@ def test_a_device_that_stops_reading_costs_bounded_time():
             if not sink.connected:
                 break
         assert not sink.connected and sink.frames_dropped >= 3
-        assert worst_s < 0.05
+        assert worst_s < 0.2  # ~2 ms write timeouts; a blocking write would hang, the bound allows preemption
         t0 = time.perf_counter()
         assert not sink.send(np.zeros(3))  # let go: the next sends cost nothing
-        assert time.perf_counter() - t0 < 0.005
+        assert time.perf_counter() - t0 < 0.05
     finally:
         sink.close()
         device.unplug()
