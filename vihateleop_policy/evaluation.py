@@ -27,6 +27,8 @@ Either side of `--compare` may be a comma-separated list of runs: the same recip
 several seeds. Then the comparison treats training runs as the units (`vihateleop_envs.stats`:
 an exact permutation test over the runs' labels and Welch's t-test on their rates), reports each
 run's rate, the pooled rates and the seed spread, and keeps McNemar's test for the seed pairs.
+Paired runs must have been trained on the same dataset (its fingerprint) and number of steps
+(`check_same_data`; `--allow-different-data` to compare anyway).
 """
 
 from __future__ import annotations
@@ -240,6 +242,34 @@ def evaluate_one(args: argparse.Namespace) -> int:
     return 0
 
 
+def _training_data(run: str) -> dict[str, Any]:
+    """The dataset (fingerprint, frames) and optimiser steps a run was trained with; a key its
+    run.json predates is missing."""
+    config = resolve(run)[1]
+    data = {"dataset": config.get("dataset_fingerprint"), "frames": config.get("dataset_frames"),
+            "steps": (config.get("train") or {}).get("steps")}  # fmt: skip
+    return {key: value for key, value in data.items() if value is not None}
+
+
+def check_same_data(groups: list[list[str]]) -> None:
+    """Refuse a comparison whose paired runs were trained on different data or budgets.
+
+    The runs pair up by position (each side's i-th run is one training seed); with unequal sides
+    every run is held to the first. Across seeds the datasets may differ (a seed trained later on
+    another machine's collection); within a pair that would confound the modality with the data.
+    Two machines' collections of the same seeds can differ by a few frames (24 of 25,076 on
+    CubeStack), though one machine reproduces its own exactly.
+    """
+    first, second = groups
+    pairs = list(zip(first, second)) if len(first) == len(second) else [(first[0], run) for run in first[1:] + second]
+    for a, b in pairs:
+        data_a, data_b = _training_data(a), _training_data(b)
+        differ = [key for key in data_a.keys() & data_b.keys() if data_a[key] != data_b[key]]
+        if differ:
+            raise ValueError(f"{a} was trained with {data_a}, {b} with {data_b}: a comparison needs both trained on the same "
+                             "data and budget; train them on one dataset, or pass --allow-different-data")  # fmt: skip
+
+
 def evaluate_comparison(args: argparse.Namespace) -> int:
     """--compare: every run checked before any rollout, then one report per run and the comparison."""
     out = Path(args.out)
@@ -251,6 +281,8 @@ def evaluate_comparison(args: argparse.Namespace) -> int:
              for group in groups for run in group}  # every run checked before any rollout
     if len(tasks) != 1:
         raise ValueError(f"the runs are for different tasks ({sorted(map(str, tasks))})")
+    if not args.allow_different_data:
+        check_same_data(groups)
     _writable(out)
     reports = [[evaluated(run, out, args) for run in group] for group in groups]
     if all(len(group) == 1 for group in reports):
@@ -283,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", default="auto", help="where the policy runs: auto (a GPU if present; default), cpu, cuda, cuda:N")
     parser.add_argument("--unknown-demo-seeds", action="store_true",
                         help="evaluate a run whose demonstration seeds are unknown (the overlap check is then skipped)")
+    parser.add_argument("--allow-different-data", action="store_true",
+                        help="--compare runs whose paired runs were trained on different datasets or budgets (refused by default)")
     parser.add_argument("--out", required=True, help="JSON file (--policy) or folder (--compare)")
     args = parser.parse_args(argv)
     try:

@@ -208,9 +208,23 @@ def test_bad_requests_are_refused_before_the_first_rollout(runs, tmp_path, capsy
     assert evaluate_cli.main(["--compare", policy, str(runs["visual_tactile"]), "--touch-off", "--out", str(tmp_path / "c")]) == 2
     assert "use it with --policy" in capsys.readouterr().err
     assert not calls and not list(tmp_path.iterdir())
-    # demonstration seeds lost (a dataset edited by another tool): refused unless asked for
+    # the two sides of a pair trained on different collections (another machine's): refused, naming both
     import shutil
 
+    elsewhere = tmp_path / "runs" / "visual_tactile_elsewhere"
+    shutil.copytree(runs["visual_tactile"], elsewhere)
+    config = json.loads((elsewhere / "config.json").read_text())
+    assert config["dataset_fingerprint"] and config["train"]["steps"]
+    (elsewhere / "config.json").write_text(json.dumps(config | {"dataset_fingerprint": "0" * 40}))
+    assert evaluate_cli.main(["--compare", policy, str(elsewhere), "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "same data and budget" in err and "0" * 40 in err and config["dataset_fingerprint"] in err
+    assert not calls and not (tmp_path / "c").exists()
+    evaluate_cli.check_same_data([[policy, policy], [str(runs["visual_tactile"]), str(runs["visual_tactile"])]])
+    with pytest.raises(ValueError, match="same data and budget"):  # unequal sides: every run held to the first
+        evaluate_cli.check_same_data([[policy], [str(runs["visual_tactile"]), str(elsewhere)]])
+    shutil.rmtree(tmp_path / "runs")
+    # demonstration seeds lost (a dataset edited by another tool): refused unless asked for
     edited = tmp_path / "edited_run"
     shutil.copytree(runs["vision"], edited)
     config = json.loads((edited / "config.json").read_text())
