@@ -258,7 +258,7 @@ def check_same_data(groups: list[list[str]]) -> None:
     every run is held to the first. Across seeds the datasets may differ (a seed trained later on
     another machine's collection); within a pair that would confound the modality with the data.
     Two machines' collections of the same seeds can differ by a few frames (24 of 25,076 on
-    CubeStack), though one machine reproduces its own exactly.
+    CubeStack between an AVX2 and an AVX-512 machine), though one machine reproduces its own exactly.
     """
     first, second = groups
     pairs = list(zip(first, second)) if len(first) == len(second) else [(first[0], run) for run in first[1:] + second]
