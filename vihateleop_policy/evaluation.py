@@ -264,8 +264,7 @@ def check_same_data(groups: list[list[str]]) -> None:
     pairs = list(zip(first, second)) if len(first) == len(second) else [(first[0], run) for run in first[1:] + second]
     for a, b in pairs:
         data_a, data_b = _training_data(a), _training_data(b)
-        differ = [key for key in data_a.keys() & data_b.keys() if data_a[key] != data_b[key]]
-        if differ:
+        if any(data_a[key] != data_b[key] for key in data_a.keys() & data_b.keys()):
             raise ValueError(f"{a} was trained with {data_a}, {b} with {data_b}: a comparison needs both trained on the same "
                              "data and budget; train them on one dataset, or pass --allow-different-data")  # fmt: skip
 
