@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The vision vs visual-tactile benchmark (paper table V), over training seeds.
 #   bash scripts/benchmark.sh [PegInHole CubeStack FruitPlace]
-#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1
-#   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in colour)
+#   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  DEMOS=50
+#   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
+#   colour, and FruitPlace, whose fruit and basket do)
 #   BLEND_STEPS=4 (0 for PegInHole)  POST=1
-# Per task: 50 demonstrations (seeds 0-49) by the synthetic operators through the teleop stack with
+# Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
+# run and results names with it, e.g. results/benchmark/FruitPlace_operator_100) by the synthetic operators through the teleop stack with
 # haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
@@ -31,23 +33,25 @@ videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
 post="${POST:-1}"
 source_kind="${SOURCE:-operator}"
+demos="${DEMOS:-50}"
+suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 mkdir -p logs
 for task in ${tasks[@]}; do
-  tag="${task}_${source_kind}"
+  tag="${task}_${source_kind}${suffix}"
   if [ "$source_kind" = operator ]; then
-    raw="datasets/raw/${task}_operator_haptics"
+    raw="datasets/raw/${task}_operator_haptics${suffix}"
     collect_args=(--source operator --haptics on)
   else
-    raw="datasets/raw/${task}_${source_kind}"
+    raw="datasets/raw/${task}_${source_kind}${suffix}"
     collect_args=(--source "$source_kind")
   fi
   data="datasets/lerobot/${tag}"
   default_blend=4; [ "$task" = PegInHole ] && default_blend=0  # blending did not help the insertion (diagnostics/)
-  default_config=configs/policy/cpu-small.yaml; [ "$task" = CubeStack ] && default_config=configs/policy/cpu-small-rgb.yaml
+  default_config=configs/policy/cpu-small.yaml; case "$task" in CubeStack|FruitPlace) default_config=configs/policy/cpu-small-rgb.yaml;; esac
   config="${CONFIG:-$default_config}"
   blend=(--blend-steps "${BLEND_STEPS:-$default_blend}")
   results="results/benchmark/${tag}"
-  .venv/bin/vihateleop-collect --task "$task" --episodes 50 --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null
+  .venv/bin/vihateleop-collect --task "$task" --episodes "$demos" --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null
   [ -f "$data/meta/info.json" ] || .venv/bin/vihateleop-convert "$raw" "$data" --only-success > /dev/null
   vision=(); tactile=()
   for seed in "${seeds[@]}"; do

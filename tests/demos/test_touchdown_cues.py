@@ -1,0 +1,65 @@
+"""scripts/touchdown_cues.py on a real CubeStack operator episode (full teleop stack, haptics on):
+both touchdowns found, the pad map changes at them far more than while the cube is lowered, and
+bad input is refused by name."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.format import episode_path, read_episode, write_episode
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "touchdown_cues.py"
+pytestmark = pytest.mark.slow
+
+
+def run(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def stacked(tmp_path_factory) -> Path:
+    raw = tmp_path_factory.mktemp("cubestack")
+    summary = collect("CubeStack", 1, raw, seed=0, source="operator", haptics=True, progress=False)
+    assert summary["successes"] == 1
+    return raw
+
+
+def test_touchdowns_show_in_the_pad_map_not_in_the_vibration(stacked, tmp_path):
+    out = tmp_path / "cues.json"
+    done = run(stacked, "--json", out)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(out.read_text())
+    assert report["summary"]["touchdowns"] == 2 and [e["cube"] for e in report["events"]] == ["blue", "yellow"]
+    for event in report["events"]:
+        assert event["deformation"] > 2 * event["control"]["deformation"]
+        assert event["centroid_mm"] > 2.0 > event["control"]["centroid_mm"]
+        assert event["duty"] < event["deformation"]
+    assert "touchdown" in done.stdout and "control" in done.stdout
+
+
+def test_bad_input_is_named(stacked, tmp_path):
+    done = run(tmp_path)
+    assert done.returncode == 2 and "no episode_*.npz" in done.stderr
+    episode = read_episode(episode_path(stacked, 0))
+    other = tmp_path / "other"
+    episode.meta["task"] = "FruitPlace"
+    write_episode(episode_path(other, 0), episode)
+    done = run(other)
+    assert done.returncode == 2 and "a FruitPlace episode, not CubeStack" in done.stderr
+    episode.meta["task"] = "CubeStack"
+    del episode.arrays["haptics.duty"]
+    write_episode(episode_path(other, 0), episode)
+    done = run(other)
+    assert done.returncode == 2 and "without ['haptics.duty']" in done.stderr
+    shutil.copy(episode_path(stacked, 0), episode_path(other, 0))
+    shutil.copy(episode_path(stacked, 0), episode_path(other, 1))
+    episode_path(other, 1).write_bytes(episode_path(other, 1).read_bytes()[:1000])
+    done = run(other)
+    assert done.returncode == 2 and "episode_000001.npz" in done.stderr
