@@ -4,10 +4,10 @@
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  DEMOS=50
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
-#   BLEND_STEPS=4 (0 for PegInHole)  POST=1
+#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
-# run and results names with it, e.g. results/benchmark/FruitPlace_operator_100) by the synthetic operators through the teleop stack with
-# haptics on (or the scripted experts), converted (successful ones only); both modalities trained
+# run and results names with it, e.g. results/benchmark/FruitPlace_operator_100) by the synthetic
+# operators through the teleop stack with haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
@@ -22,7 +22,10 @@
 # episodes (seeds 5000-5019) in curves/, of the first seed whose training runs are on this machine (a
 # fresh machine that skipped the committed seeds has only the later ones); VIDEOS rollout videos of each
 # first-seed policy (their own short evaluation, since rendering the visual meshes costs more than the
-# simulation). POST=0 stops after the seeds' reports. Every stage resumes where it stopped.
+# simulation). POST=0 stops after the seeds' reports. BACKEND=ray evaluates on a private local Ray
+# instance with 2 CPUs (a batch of one per episode: 1.33x the local backend's episodes/s on two
+# cores, the episodes of one local worker; README "Benchmarks"); reports made with the other
+# backend are made again. Every stage resumes where it stopped.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
@@ -33,6 +36,7 @@ videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
 post="${POST:-1}"
 source_kind="${SOURCE:-operator}"
+backend=(--backend "${BACKEND:-local}")
 demos="${DEMOS:-50}"
 suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 mkdir -p logs
@@ -70,18 +74,18 @@ for task in ${tasks[@]}; do
       # before the next seed's training starts (the comparison below reuses them; evaluate.py
       # keeps a report made with these settings)
       .venv/bin/python evaluate.py --policy "$policy" --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" \
-        --out "$results/${modality}_s${seed}.json" > /dev/null
+        "${backend[@]}" --out "$results/${modality}_s${seed}.json" > /dev/null
     done
     vision+=("$results/policies/vision_s${seed}"); tactile+=("$results/policies/visual_tactile_s${seed}")
   done
   [ "$post" = 1 ] || continue
   join() { local IFS=,; echo "$*"; }
   .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
-    --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" --out "$results"
+    --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" "${backend[@]}" --out "$results"
   if [ "$touch_off" = 1 ]; then  # the visual-tactile policy's own ablation: its pads read no deformation
     ablation="$results/ablation/visual_tactile_s${seeds[0]}_touch_off.json"
     .venv/bin/python evaluate.py --policy "$results/policies/visual_tactile_s${seeds[0]}" --touch-off --episodes "$episodes" \
-      --seed 1000 --workers 2 "${blend[@]}" --out "$ablation" > /dev/null
+      --seed 1000 --workers 2 "${blend[@]}" "${backend[@]}" --out "$ablation" > /dev/null
     .venv/bin/python -m vihateleop_policy.outcomes "$results" --extra "$ablation" > /dev/null
   else
     .venv/bin/python -m vihateleop_policy.outcomes "$results" > /dev/null
