@@ -15,6 +15,7 @@ from vihateleop_envs.demos import recording
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.format import episode_path, read_episode
 from vihateleop_envs.demos.operators import session_config
+from vihateleop_envs.demos.perturbation import PerturbationConfig
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.teleop.frames import Pose
 from vihateleop_envs.teleop.inputs import HandInput, OperatorFrame, ReplayInput
@@ -160,3 +161,34 @@ def test_cli_operator_source_and_its_settings(tmp_path, capped, capsys):
     assert collect_mod.main(["--task", "ChipGrasp", "--episodes", "1", "--out", str(tmp_path / "y"), "--haptics", "on"]) == 2
     with pytest.raises(ConfigError, match="parallel must be one of"):
         collect("ChipGrasp", 1, tmp_path / "z", source="operator", parallel="sometimes", progress=False)
+
+
+@pytest.mark.slow
+def test_a_perturbed_collection_keeps_the_commanded_labels(tmp_path, capped):
+    capped["steps"] = 60  # 3 s: the reach, before the operator's first look-and-correct (about 4 s in)
+    sigma = 0.003
+    plain = collect("CubeStack", 1, tmp_path / "plain", seed=0, source="operator", progress=False)
+    noisy = collect("CubeStack", 1, tmp_path / "noisy", seed=0, source="operator", progress=False,
+                    perturbation=PerturbationConfig(sigma, 0.5))  # fmt: skip
+    assert "perturbation" not in plain and noisy["perturbation"] == {"sigma_rad": sigma, "tau_s": 0.5}
+    a, b = read_episode(episode_path(tmp_path / "plain", 0)), read_episode(episode_path(tmp_path / "noisy", 0))
+    assert "action.executed" not in a.arrays and "perturbation" not in a.meta["source_config"]
+    assert b.meta["source_config"]["perturbation"] == {"sigma_rad": sigma, "tau_s": 0.5}
+    # the labels are what the operator commanded, and until it looks and corrects it commands the same
+    np.testing.assert_array_equal(a.arrays["action"], b.arrays["action"])
+    np.testing.assert_array_equal(a.arrays["operator.wrist_pose"], b.arrays["operator.wrist_pose"])
+    offset = b.arrays["action.executed"] - b.arrays["action"]
+    assert np.all(offset[:, 7:] == 0.0)
+    assert 0.3 * sigma < np.sqrt(np.mean(offset[:, :7] ** 2)) < 1.5 * sigma
+    # the robot went where it was sent: its arm joints left the unperturbed path
+    arm_gap = np.abs(a.arrays["observation.agent_pos"][-1, :7] - b.arrays["observation.agent_pos"][-1, :7]).max()
+    assert arm_gap > 0.3 * sigma
+    # resuming with other noise is refused; the expert takes none; the CLI passes it on
+    with pytest.raises(ConfigError, match="perturbation"):
+        collect("CubeStack", 1, tmp_path / "noisy", seed=0, source="operator", progress=False,
+                perturbation=PerturbationConfig(2 * sigma, 0.5))  # fmt: skip
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, perturbation=PerturbationConfig(sigma))
+    assert collect_mod.main(["--task", "CubeStack", "--episodes", "1", "--out", str(tmp_path / "noisy"), "--source", "operator",
+                             "--perturb-mrad", "3", "--workers", "1"]) == 0  # fmt: skip
+    assert json.loads((tmp_path / "noisy" / "collection.json").read_text())["perturbation"]["sigma_rad"] == sigma

@@ -1,8 +1,8 @@
 """`vihateleop-collect`: record demonstrations of a task into the raw demo format.
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
-        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--workers 2] [--videos 2] \\
-        [--backend local|ray [--address auto|HOST:PORT]]
+        [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
+        [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -11,6 +11,10 @@ the haptic duties. For operators,
 `--haptics off` withholds the vibration feedback from the operator (the session still computes
 and records the duties), and `--parallel` sets the retargeter's parallelism term (`task`: the
 paper's per-task rule, each task's `retarget_parallelism`; default `on`, see `OPERATOR_SESSION`).
+`--perturb-mrad S` makes demonstrations that show recoveries (DART; `demos/perturbation.py`): the
+robot executes the operator's arm targets plus correlated noise of S mrad per joint (correlation
+time `--perturb-tau-s`), the episode records the commanded targets as `action` and the executed
+ones as `action.executed`.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -35,11 +39,13 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, episode_path, read_episode
+from vihateleop_envs.demos.perturbation import PerturbationConfig
 from vihateleop_envs.demos.recording import PARALLEL_CHOICES, check_parallel, episode_row, record_episode
 from vihateleop_envs.episode import summarise
 from vihateleop_envs.errors import ConfigError, MissingExtraError
@@ -128,7 +134,8 @@ def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | No
 
 
 def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
-                       parallel: str | None, backend: str, address: str | None) -> dict[str, Any]:  # fmt: skip
+                       parallel: str | None, backend: str, address: str | None,
+                       perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -146,19 +153,22 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
         parallel = "on" if parallel is None else parallel
         check_parallel(parallel)
         config |= {"haptics": haptics, "parallel": parallel}
-    elif haptics is not None or parallel is not None:
-        raise ConfigError("haptics and parallel are settings of the operator source (--source operator)")
+        if perturbation is not None and perturbation.sigma_rad > 0:  # absent when off: earlier collections resume
+            config["perturbation"] = asdict(perturbation)
+    elif haptics is not None or parallel is not None or perturbation is not None:
+        raise ConfigError("haptics, parallel and perturbation are settings of the operator source (--source operator)")
     return config
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
             progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
-            address: str | None = None) -> dict[str, Any]:  # fmt: skip
+            address: str | None = None, perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
-    `out/summary.json`. `haptics` (default True) and `parallel` (default "on") are operator settings.
+    `out/summary.json`. `haptics` (default True), `parallel` (default "on") and `perturbation`
+    (default none) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
-    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address)
+    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation)
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -184,8 +194,10 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     from tqdm import tqdm
 
     label = source if source != "operator" else f"operator, haptics {'on' if haptics else 'off'}"
+    if "perturbation" in config:
+        label += f", perturbed {1000 * config['perturbation']['sigma_rad']:g} mrad"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
-    extra = (haptics, parallel) if source == "operator" else ()
+    extra = (haptics, parallel, perturbation if "perturbation" in config else None) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     with contextlib.ExitStack() as stack:
         if backend == "ray":
@@ -202,7 +214,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             bar.set_postfix(success=f"{sum(r['success'] for r in rows.values())}/{len(rows)}")
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
-    summary = {"task": task, "source": source, "seed": seed, **{k: v for k, v in config.items() if k in ("haptics", "parallel")},
+    summary = {"task": task, "source": source, "seed": seed,
+               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation")},
                **summarise(ordered),
                "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
                "episodes_detail": ordered}  # fmt: skip
@@ -223,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator source: vibration feedback to the operator (default on)")
     parser.add_argument("--parallel", choices=PARALLEL_CHOICES, default=None,
                         help="operator source: the retargeter's parallelism term (default on; task = the paper's per-task rule)")
+    parser.add_argument("--perturb-mrad", type=float, default=None,
+                        help="operator source: correlated noise on the executed arm targets, mrad per joint (DART; default none)")
+    parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -232,8 +248,10 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
         haptics = None if args.haptics is None else args.haptics == "on"
+        perturbation = None if args.perturb_mrad is None else PerturbationConfig(args.perturb_mrad / 1000, args.perturb_tau_s)
         summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
-                          haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address)  # fmt: skip
+                          haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address,
+                          perturbation=perturbation)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

@@ -15,7 +15,8 @@ Arrays (float32 unless stated):
 | observation.tactile_points | (T, P*H*W, 4) | taxel xyz (m) + deformation (mm) |
 | observation.pixels | (T, h, w, 3) uint8 | optional front-camera RGB |
 | observation.privileged_state | (T, K) | optional ground truth (object poses, targets; the env's `privileged_state`), for diagnostics |
-| action | (T, A) | joint-position targets sent, rad |
+| action | (T, A) | joint-position targets sent (commanded), rad |
+| action.executed | (T, A) | optional: what the robot executed, where a perturbed collection disturbed it (`demos/perturbation.py`) |
 | reward | (T,) | env reward of step t |
 | timestamp_s | (T,) float64 | t * control period |
 | is_success | (T,) bool | `info["is_success"]` after step t |
@@ -76,6 +77,7 @@ OPTIONAL_KEYS: tuple[str, ...] = (
     "operator.keypoints",
     "operator.engaged",
     "haptics.duty",
+    "action.executed",
 )
 REQUIRED_META: tuple[str, ...] = ("format_version", "task", "env_id", "seed", "source", "success", "failure", "n_steps", "control_dt_s")
 _FLOAT_KEYS = {k for k in REQUIRED_KEYS + OPTIONAL_KEYS if k not in ("observation.pixels", "is_success", "operator.engaged")}
@@ -149,6 +151,9 @@ def validate(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> str | None:
         return f"observation.tactile_points is {arrays['observation.tactile_points'].shape[1:]} per step, expected {(P * H * W, 4)}"
     if arrays["observation.point_cloud"].ndim != 3 or arrays["observation.point_cloud"].shape[2] != 3:
         return f"observation.point_cloud is {arrays['observation.point_cloud'].shape[1:]} per step, expected (N, 3)"
+    executed = arrays.get("action.executed")
+    if executed is not None and executed.shape[1:] != A:
+        return f"action.executed is {executed.shape[1:]} per step, action {A}"
     rgb = arrays.get("observation.point_cloud_rgb")
     if rgb is not None and rgb.shape != arrays["observation.point_cloud"].shape:
         return f"observation.point_cloud_rgb is {rgb.shape[1:]} per step, the cloud {arrays['observation.point_cloud'].shape[1:]}"

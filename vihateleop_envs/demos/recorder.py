@@ -66,6 +66,7 @@ class EpisodeRecorder:
         *,
         operator: Mapping[str, np.ndarray] | None = None,
         haptic_duty: np.ndarray | None = None,
+        executed_action: np.ndarray | None = None,
     ) -> None:
         """One control step: the observation the action was chosen on, the action, its outcome.
 
@@ -73,6 +74,8 @@ class EpisodeRecorder:
             operator: teleop inputs of this step: `wrist_pose` (n_arms, 7), `keypoints`
                 (n_arms, 21, 3), `engaged` (n_arms,).
             haptic_duty: (n_arms, 3) vibration duties sent after this step.
+            executed_action: what the robot executed when it differs from `action` (a perturbed
+                collection, `demos/perturbation.py`); `action` stays the commanded label.
         """
         if self._obs is None:
             raise RuntimeError("EpisodeRecorder.record called before start()")
@@ -94,6 +97,8 @@ class EpisodeRecorder:
             self._append("operator.engaged", np.asarray(operator["engaged"], bool))
         if haptic_duty is not None:
             self._append("haptics.duty", np.asarray(haptic_duty, np.float32))
+        if executed_action is not None:
+            self._append("action.executed", np.asarray(executed_action, np.float32))
         self.tracker.update(info, terminated, truncated)
         self._obs = next_observation
         self._terminated, self._truncated = bool(terminated), bool(truncated)

@@ -20,6 +20,7 @@ from vihateleop_envs.errors import ConfigError
 
 if TYPE_CHECKING:
     from vihateleop_envs.demos.operators import OperatorConfig
+    from vihateleop_envs.demos.perturbation import PerturbationConfig
 
 PARALLEL_CHOICES = ("on", "off", "task")
 VIDEO_SIZE = (240, 320)
@@ -42,11 +43,11 @@ def worker_env(task: str, render: bool):
 
 
 def record_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
-                parallel: str = "on") -> dict[str, Any]:  # fmt: skip
+                parallel: str = "on", perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
     """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
-    `haptics` and `parallel` apply to the operator source only."""
+    `haptics`, `parallel` and `perturbation` apply to the operator source only."""
     if source == "operator":
-        return run_operator_episode(task, index, seed, out, video, haptics, parallel)
+        return run_operator_episode(task, index, seed, out, video, haptics, parallel, perturbation=perturbation)
     import vihateleop_envs
     from vihateleop_envs.demos.experts import make_expert
     from vihateleop_envs.demos.recorder import EpisodeRecorder
@@ -116,13 +117,17 @@ def _session(task: str, render: bool, haptics: bool, parallel: str):
 
 
 def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool, haptics: bool, parallel: str,
-                         config: OperatorConfig | None = None, episode_file: str | None = None) -> dict[str, Any]:  # fmt: skip
+                         config: OperatorConfig | None = None, episode_file: str | None = None,
+                         perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
     """One synthetic-operator episode through the teleop stack (module docstring), by an operator
-    with `config` (default `OperatorConfig()`), written to `episode_file` (default `<out>/episode_<index>.npz`)."""
+    with `config` (default `OperatorConfig()`), written to `episode_file` (default
+    `<out>/episode_<index>.npz`); with `perturbation`, the robot executes the commanded arm
+    targets plus its noise (`demos/perturbation.py`), seeded by `seed`."""
     from dataclasses import asdict
 
     import vihateleop_envs
     from vihateleop_envs.demos.operators import make_operator
+    from vihateleop_envs.demos.perturbation import ArmPerturbation
     from vihateleop_envs.demos.recorder import EpisodeRecorder
     from vihateleop_envs.demos.teleop_recording import TeleopRecorder
 
@@ -131,12 +136,16 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     operator = make_operator(task, env, seed, session_config=session.config, config=config, feedback=feedback)
     session.source = operator
     session.recorder = None
+    session.perturbation = None
     session.reset(seed=seed)
+    if perturbation is not None and perturbation.sigma_rad > 0:
+        session.perturbation = ArmPerturbation(perturbation, env.control_dt_s, [robot.n_joints for robot in env.robots], seed)
     arm = session.config.arm
     source_config = operator.describe() | {
         "haptics": bool(haptics),
         "parallel": bool(session.parallel),
         "parallel_rule": parallel,
+        **({"perturbation": asdict(perturbation)} if session.perturbation is not None else {}),
         "session": {"workspace_low_m": list(arm.workspace.low_m), "workspace_high_m": list(arm.workspace.high_m),
                     "translation_scale": arm.translation_scale, "haptics": asdict(session.config.haptics)},
     }  # fmt: skip
@@ -155,6 +164,7 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
                                  after_step=_frame_grabber(env, frames) if video else None, stop=operator_done)  # fmt: skip
     finally:
         session.recorder = None
+        session.perturbation = None
     extra = {"operator_events": operator.events, "operator_gave_up": operator.gave_up, "truncation_reason": tracker.truncation_reason}
     episode = hook.finish(session.observation, extra)
     write_episode(Path(episode_file) if episode_file else episode_path(out, index), episode)

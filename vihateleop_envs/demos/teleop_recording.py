@@ -12,7 +12,9 @@ right first):
 - `operator.wrist_pose` (n_arms, 7): the wrist pose read this step, tracker frame, xyz + wxyz;
 - `operator.keypoints` (n_arms, 21, 3): the keypoints read this step (as sent, m);
 - `operator.engaged` (n_arms,): engaged this step;
-- `haptics.duty` (n_arms, 3): the duties sent after the step (thumb, index, middle).
+- `haptics.duty` (n_arms, 3): the duties sent after the step (thumb, index, middle);
+- `action.executed` (A,): in a perturbed collection only, what the robot executed (`action`
+  is what the operator commanded).
 
 A hand missing from a frame (or a frame missing) is recorded as not engaged, with the last pose
 and keypoints seen for it (zeros before any), since the format holds no NaN.
@@ -89,8 +91,9 @@ class TeleopRecorder:
         if self._pending is None:
             return
         action, operator, duties, info = self._pending
+        executed = info.get("teleop", {}).get("executed_action")
         self.recorder.record(action, next_observation, info["reward"], info["terminated"], info["truncated"], info,
-                             operator=operator, haptic_duty=duties)  # fmt: skip
+                             operator=operator, haptic_duty=duties, executed_action=executed)  # fmt: skip
         self._pending = None
 
     def finish(self, final_observation, extra_meta: Mapping[str, Any] | None = None) -> Episode:

@@ -14,7 +14,9 @@ Per control step k (period `env.control_dt_s`, 50 ms):
    - hand: the keypoints go to the operator hand frame H (`keypoints.to_hand_frame`) and
      through the retargeter; missing or rejected keypoints hold the last hand command.
    The action is the concatenation of [q_arm (7), q_hand (16)] per side.
-3. `env.step(action)`; the new `tactile` observation (P, H, W) mm gives each hand's three pad
+3. `env.step(action)` (with a `perturbation`, `env.step(perturbation(action))`: the robot
+   executes a disturbed action, the recorder and the operator's side keep the commanded one,
+   and `info["teleop"]["executed_action"]` holds what ran; `demos/perturbation.py`); the new `tactile` observation (P, H, W) mm gives each hand's three pad
    peaks, which `HapticMapper` turns into duties sent to that hand's `HapticSink`.
 4. `recorder(observation, action, frame, duties, info)` (`RecorderHook`).
 
@@ -30,7 +32,7 @@ import logging
 import os
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -165,6 +167,8 @@ class TeleopSession:
         recorder: called every step (`RecorderHook`), or None.
         viewer: open MuJoCo's passive viewer (only where a display exists).
         menagerie_root: for teleop's own robot models.
+
+    `perturbation` (attribute, default None): a callable action -> executed action (step 3).
     """
 
     def __init__(
@@ -195,6 +199,7 @@ class TeleopSession:
         self.step_index = 0
         self.episode_index = -1
         self._observation: dict[str, np.ndarray] | None = None
+        self.perturbation: Callable[[np.ndarray], np.ndarray] | None = None
 
     @staticmethod
     def _open_viewer(base):
@@ -242,7 +247,10 @@ class TeleopSession:
             commands.append(q)
             teleop_info[side] = side_info
         action = np.concatenate(commands)
-        observation, reward, terminated, truncated, info = self.env.step(action)
+        executed = action if self.perturbation is None else self.perturbation(action)
+        if self.perturbation is not None:
+            teleop_info["executed_action"] = executed
+        observation, reward, terminated, truncated, info = self.env.step(executed)
         duties = self._haptics(observation["tactile"])
         teleop_info["duties"] = {s: d.copy() for s, d in duties.items()}
         teleop_info["loop_time_s"] = time.perf_counter() - start
