@@ -1,8 +1,8 @@
 """The policies committed under results/benchmark/ still load and replay their reports' episodes.
 
 This is the guard for refactors of `vihateleop_policy` and the envs: a committed checkpoint must
-keep loading, and its first reported episode must come out the same (same seed, same number of
-workers and the same kind of CPU, so the same float rounding; `vihateleop_policy/rollout.py`).
+keep loading, and its first reported episode must come out the same (same seed, same batch of
+episodes and the same kind of CPU, so the same float rounding; `vihateleop_policy/rollout.py`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ def test_a_committed_policy_replays_its_first_reported_episode():
     policy = (same_cpu or POLICIES)[0]
     report = _report(policy)
     first = report["episodes_detail"][0]
-    [again] = run_episodes(policy, report["task"], 1, first["seed"], workers=report["workers"], progress=False,
+    batch = report.get("batch_size", report["workers"])  # a Ray report ran each episode in a batch of one
+    [again] = run_episodes(policy, report["task"], 1, first["seed"], workers=batch, progress=False,
                            settings=RolloutSettings(report.get("inference_steps"), report.get("action_steps"),
                                                     report.get("touch_off", False), report.get("blend_steps")))  # fmt: skip
     n_steps = first.get("n_steps", first.get("length"))  # reports written before December 2026 call it "length"
