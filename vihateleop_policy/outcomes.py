@@ -76,7 +76,9 @@ def load_comparison(folder: Path) -> tuple[list[str], list[list[dict[str, Any]]]
     if not path.is_file():
         raise FileNotFoundError(f"{folder} holds no comparison.json; run evaluate.py --compare ... --out {folder} first")
     comparison = json.loads(path.read_text())
-    sides = [[json.loads((folder / f"{Path(run).name}.json").read_text()) for run in side] for side in comparison["runs"]]
+    # a comparison of training runs lists each side's runs; a single pair (evaluate.py's write_pair) one run per side
+    runs = [side if isinstance(side, list) else [side] for side in comparison["runs"]]
+    sides = [[json.loads((folder / f"{Path(run).name}.json").read_text()) for run in side] for side in runs]
     return comparison["labels"], sides
 
 

@@ -45,6 +45,16 @@ def test_crosstab_pairs_episodes_by_seed_and_pools_over_training_seeds(folder):
     assert result["peak_force_n"]["vision_s1"] == [0.8, 1.5, 0.4, 0.8]
 
 
+def test_a_single_pair_comparison_is_read_with_one_run_per_side(folder):
+    """evaluate.py --compare with one run per side lists the two runs flat."""
+    comparison = json.loads((folder / "comparison.json").read_text())
+    comparison["runs"] = ["p/vision_s0", "p/visual_tactile_s0"]
+    (folder / "comparison.json").write_text(json.dumps(comparison))
+    result = outcomes.analyse(folder)
+    assert [entry["runs"] for entry in result["per_seed"]] == [["p/vision_s0", "p/visual_tactile_s0"]]
+    assert outcomes._table(result["pooled"])[("broken", "success")] == 2
+
+
 def test_a_report_on_other_seeds_cannot_be_paired(folder):
     shifted = report("p/visual_tactile_s0", [(True, None, 0.5)] * 4)
     for e in shifted["episodes_detail"]:
