@@ -35,9 +35,9 @@ from vihateleop_envs.demos.format import CorruptEpisodeError, list_episodes, rea
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_envs.tasks import cube_stack, task_class
 
-CUBE_M = 0.05
-STACK_ORDER = (("red", "blue"), ("blue", "yellow"))
-"""(below, carried) for the two placements."""
+CUBE_M = 2 * cube_stack.CUBE_HALF_M
+STACK_ORDER = tuple(zip(cube_stack.CUBES, cube_stack.CUBES[1:]))
+"""(below, carried) for the two placements: blue on red, yellow on blue."""
 
 
 def body_z_columns(task: str) -> dict[str, int]:
