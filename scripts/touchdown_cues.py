@@ -33,26 +33,23 @@ import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, list_episodes, read_episode, read_meta
 from vihateleop_envs.files import write_text_atomic
-from vihateleop_envs.tasks import cube_stack, task_class
+from vihateleop_envs.tasks import cube_stack
+from vihateleop_policy.probe import privileged_layout
 
 CUBE_M = 2 * cube_stack.CUBE_HALF_M
 STACK_ORDER = tuple(zip(cube_stack.CUBES, cube_stack.CUBES[1:]))
 """(below, carried) for the two placements: blue on red, yellow on blue."""
 
 
-def body_z_columns(task: str) -> dict[str, int]:
-    """Column of each privileged body's z in `privileged_state` (pinch point xyz first, then 7 per body)."""
-    bodies = task_class(task).privileged_bodies
-    return {name: 3 + 7 * i + 2 for i, name in enumerate(bodies)}
-
-
 def touchdowns(state: np.ndarray, gap_m: float) -> list[tuple[int, str]]:
     """(frame, carried cube) of each touchdown: the first frame after the carried cube was lifted
     one cube height above its resting height in which it is within `gap_m` of resting on the one below."""
-    z = body_z_columns("CubeStack")
+    def z(cube: str) -> np.ndarray:
+        return state[:, privileged_layout("CubeStack", f"{cube}_cube")[0]][:, 2]
+
     events = []
     for below, carried in STACK_ORDER:
-        gap = state[:, z[f"{carried}_cube"]] - state[:, z[f"{below}_cube"]] - CUBE_M
+        gap = z(carried) - z(below) - CUBE_M
         lifted = np.flatnonzero(gap > CUBE_M)
         if len(lifted) == 0:
             continue

@@ -247,9 +247,9 @@ class TeleopSession:
             commands.append(q)
             teleop_info[side] = side_info
         action = np.concatenate(commands)
-        executed = action if self.perturbation is None else self.perturbation(action)
+        executed = action
         if self.perturbation is not None:
-            teleop_info["executed_action"] = executed
+            executed = teleop_info["executed_action"] = self.perturbation(action)
         observation, reward, terminated, truncated, info = self.env.step(executed)
         duties = self._haptics(observation["tactile"])
         teleop_info["duties"] = {s: d.copy() for s, d in duties.items()}
