@@ -56,6 +56,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         tactile_encoding: "cloud", "contact" or "cloud+contact" (above).
         contact_feature_dim: width of the contact-feature MLP.
         contact_threshold_mm: a taxel deformed more than this counts towards the contact area.
+        contact_offset_scale_mm: None, or give the contact branch also where on each pad the
+            contact lies (the centroid's offset from the pad centre, divided by this; half the
+            pad's length, 12 mm, keeps it within [-1, 1]): what an object's position in the hand
+            is linear in (`encoder.contact_features`).
         point_colour: give every visual point its RGB (`observation.point_cloud_rgb`, 0-1) as three
             more point features (0 for taxels); needs a dataset recorded with colours. Where
             objects differ only in colour (the cubes of CubeStack) an xyz cloud cannot tell them apart.
@@ -114,6 +118,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     tactile_encoding: str = "cloud"
     contact_feature_dim: int = 32
     contact_threshold_mm: float = 0.05
+    contact_offset_scale_mm: float | None = None
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -184,6 +189,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                 raise ValueError(f"tactile_pool ({self.tactile_pool}) must divide the taxel grid {self.tactile_grid[1:]}")
         elif self.uses_tactile and (self.tactile_pool > 1 or self.uses_contact_features):
             raise ValueError("tactile_pool > 1 and contact features need tactile_grid (P, H, W)")
+        if self.contact_offset_scale_mm is not None and self.contact_offset_scale_mm <= 0:
+            raise ValueError(f"contact_offset_scale_mm must be > 0 or None, got {self.contact_offset_scale_mm}")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 

@@ -62,6 +62,8 @@ def pool_taxels(taxels: Tensor, grid: tuple[int, int, int], k: int) -> Tensor:
 
 CONTACT_FEATURES = 5
 """Per pad: contact centroid x, y, z (normalised like the cloud), mean deformation, contact area."""
+CONTACT_OFFSET_FEATURES = 3
+"""Per pad, with `contact_offset_scale_mm`: the centroid's offset from the pad centre, x, y, z."""
 
 
 def contact_features(
@@ -72,39 +74,50 @@ def contact_features(
     deformation_full_scale_mm: float,
     contact_threshold_mm: float = 0.05,
     prior_mm: float = 0.05,
+    offset_scale_mm: float | None = None,
 ) -> Tensor:
-    """Where and how hard each pad is touched: (B, P*H*W, 4) taxels -> (B, P, CONTACT_FEATURES).
+    """Where and how hard each pad is touched: (B, P*H*W, 4) taxels -> (B, P, CONTACT_FEATURES),
+    or (B, P, CONTACT_FEATURES + CONTACT_OFFSET_FEATURES) with `offset_scale_mm`.
 
     For pad p with taxel positions x_i (m) and deformations d_i (mm), i = 1..n (n = H W):
 
         centroid_p = (sum_i d_i x_i + prior_mm * mean_i x_i) / (sum_i d_i + prior_mm)
         mean_p     = sum_i d_i / (n * deformation_full_scale_mm)
         area_p     = #{i : d_i > contact_threshold_mm} / n
+        offset_p   = 1000 (centroid_p - mean_i x_i) / offset_scale_mm     (with offset_scale_mm)
 
     The centroid is the deformation-weighted contact point; the small prior pulls it to the pad
     centre when nothing touches, so it moves smoothly from the pad centre to the contact patch
     at first touch instead of jumping (or dividing by zero). It is mapped to [-1, 1] with the
     same workspace transform as the cloud (`fuse_points`), so a policy can relate contacts to
-    visual points by differences. Taxels must come in row-major pad grids (the sensor's order).
+    visual points by differences. The offset is where on the pad the contact lies (base-frame
+    axes, zero without contact): an object's position in the hand is the mean of the touching
+    pads' offsets plus a term of the grasp's geometry, linear in these features, whereas from the
+    centroid alone it takes the hand's forward kinematics. Taxels must come in row-major pad
+    grids (the sensor's order).
     """
     B = taxels.shape[0]
     P, H, W = grid
     pads = taxels.reshape(B, P, H * W, 4)
     xyz, d = pads[..., :3], pads[..., 3].clamp_min(0.0)
     weight = d.sum(-1, keepdim=True)
-    centroid = ((d.unsqueeze(-1) * xyz).sum(-2) + prior_mm * xyz.mean(-2)) / (weight + prior_mm)
-    centroid = (centroid - workspace_min) * (2.0 / (workspace_max - workspace_min)) - 1.0
+    centre = xyz.mean(-2)
+    centroid_m = ((d.unsqueeze(-1) * xyz).sum(-2) + prior_mm * centre) / (weight + prior_mm)
+    centroid = (centroid_m - workspace_min) * (2.0 / (workspace_max - workspace_min)) - 1.0
     mean = weight / (H * W * deformation_full_scale_mm)
     area = (d > contact_threshold_mm).float().mean(-1, keepdim=True)
-    return torch.cat([centroid, mean, area], dim=-1)
+    features = [centroid, mean, area]
+    if offset_scale_mm is not None:
+        features.append((centroid_m - centre) * (1000.0 / offset_scale_mm))
+    return torch.cat(features, dim=-1)
 
 
 class ContactEncoder(nn.Module):
-    """(B, P, CONTACT_FEATURES) per-pad contact features -> (B, out_dim), an MLP over all pads."""
+    """(B, P, F) per-pad contact features -> (B, out_dim), an MLP over all pads."""
 
-    def __init__(self, num_pads: int, out_dim: int):
+    def __init__(self, num_pads: int, out_dim: int, features_per_pad: int = CONTACT_FEATURES):
         super().__init__()
-        self.mlp = nn.Sequential(nn.Linear(num_pads * CONTACT_FEATURES, out_dim), nn.ReLU(), nn.Linear(out_dim, out_dim))
+        self.mlp = nn.Sequential(nn.Linear(num_pads * features_per_pad, out_dim), nn.ReLU(), nn.Linear(out_dim, out_dim))
 
     def forward(self, features: Tensor) -> Tensor:
         return self.mlp(features.flatten(1))

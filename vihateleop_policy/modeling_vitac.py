@@ -26,7 +26,8 @@ from vihateleop_policy.configuration_vitac import (
     ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
-    COLOUR_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels,
+    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder,
+    contact_features, fuse_points, pool_taxels,
 )  # fmt: skip
 from vihateleop_policy.unet import ConditionalUnet1D
 
@@ -44,7 +45,8 @@ class ViTacDiffusionModel(nn.Module):
         self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
         step_dim = config.point_feature_dim + config.state_feature_dim
         if config.uses_contact_features:
-            self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim)
+            per_pad = CONTACT_FEATURES + (CONTACT_OFFSET_FEATURES if config.contact_offset_scale_mm is not None else 0)
+            self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
             step_dim += config.contact_feature_dim
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
         self.unet = ConditionalUnet1D(
@@ -105,6 +107,7 @@ class ViTacDiffusionModel(nn.Module):
         if c.uses_contact_features:
             contacts = contact_features(
                 taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, c.contact_threshold_mm,
+                offset_scale_mm=c.contact_offset_scale_mm,
             )  # fmt: skip
             parts.append(self.contact_encoder(contacts))
         features = torch.cat(parts, dim=-1).reshape(B, -1)

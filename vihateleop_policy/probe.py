@@ -1,6 +1,6 @@
 """Linear probes: which of a policy's features hold an object's pose in the hand.
 
-    python -m vihateleop_policy.probe RUN [--dataset DATASET] [--body tube] [--out probe.json]
+    python -m vihateleop_policy.probe RUN|POLICY [--dataset DATASET] [--body tube] [--out probe.json]
 
 A policy can only act on what its observation encoding keeps. This tool fits ridge regressions
 from features to the ground truth the dataset recorded (`observation.environment_state`, the
@@ -19,7 +19,8 @@ episodes by leave-one-episode-group-out validation. Features probed:
 - the trained policy's point-encoder output, contact-branch output (if it has one), state
   encoder output and the whole condition vector;
 - the same network with its initial (random) weights, the baseline a feature must beat;
-- raw inputs: the joint state, and the analytic per-pad contact features (`encoder.contact_features`).
+- raw inputs: the joint state, and the analytic per-pad contact features (`encoder.contact_features`),
+  without and with the contact's offset from each pad centre.
 
 Errors are RMS over frames of the error norm, in millimetres, in 3-D, horizontally (x, y: what
 lines a peg up with a hole) and vertically, next to the spread of the target (the error of
@@ -41,6 +42,9 @@ import torch
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS
 
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
+PAD_HALF_LENGTH_MM = 12.0
+"""Scale of the raw contact offsets probed (`encoder.contact_features`); a linear probe on
+standardised features does not depend on it."""
 
 
 def privileged_layout(task: str, body: str) -> tuple[slice, slice | None]:
@@ -133,7 +137,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
            "condition": model.encode(batch)}  # fmt: skip
     if c.uses_contact_features:
         raw = contact_features(taxels, c.tactile_grid, model.workspace_min, model.workspace_max, c.deformation_full_scale_mm,
-                               c.contact_threshold_mm)  # fmt: skip
+                               c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm)  # fmt: skip
         out["contact_encoder"] = model.contact_encoder(raw)
     return {k: v.float().numpy() for k, v in out.items()}
 
@@ -157,13 +161,16 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
         taxels = torch.from_numpy(data.arrays[TACTILE_POINTS][held])
         lo, hi = torch.tensor(c.workspace_min_m), torch.tensor(c.workspace_max_m)
         feature_sets["raw/contact_features"] = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm).flatten(1).numpy()
+        feature_sets["raw/contact_features+offsets"] = contact_features(
+            taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM).flatten(1).numpy()  # fmt: skip
     return feature_sets
 
 
 def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "tube", test_fraction: float = 0.2,
               max_frames: int = 4000, seed: int = 0, checkpoint: str | Path | None = None,
               near_goal_m: float = 0.02) -> dict[str, Any]:  # fmt: skip
-    """Probe a run's final policy, or `checkpoint` (and its random-weight twin), on a dataset's held frames."""
+    """Probe a run's final policy, or `checkpoint`, or an exported policy folder (and its random-weight
+    twin), on a dataset's held frames."""
     from lerobot.policies.factory import make_pre_post_processors
 
     import vihateleop_policy  # noqa: F401
@@ -171,9 +178,10 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
 
     run = Path(run)
-    config = json.loads((run / "config.json").read_text())
+    exported = (run / "run.json").is_file()  # a committed policy folder (`export`): its own weights, its run's config beside them
+    config = json.loads((run / ("run.json" if exported else "config.json")).read_text())
     dataset = Path(dataset or config["dataset"])
-    checkpoint = Path(checkpoint or run / "final")
+    checkpoint = Path(checkpoint or (run if exported else run / "final"))
     policy = ViTacDiffusionPolicy.from_pretrained(checkpoint).eval()
     pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
     c = policy.config
@@ -232,7 +240,7 @@ def markdown(report: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("run", help="training run folder (its final/ policy is probed)")
+    parser.add_argument("run", help="training run folder (its final/ policy is probed) or an exported policy folder")
     parser.add_argument("--dataset", help="LeRobot dataset with observation.environment_state (default: the run's)")
     parser.add_argument("--checkpoint", help="a pretrained_model folder of the run (default: its final/)")
     parser.add_argument("--body", default="tube", help="the held object (one of the task's privileged bodies)")

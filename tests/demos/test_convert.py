@@ -11,7 +11,7 @@ import torch
 from vihateleop_envs.demos import convert as convert_mod
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import ConversionError, convert
-from vihateleop_envs.demos.dataset_check import check
+from vihateleop_envs.demos.dataset_check import check, dataset_fingerprint
 from vihateleop_envs.demos.format import episode_path, list_episodes, read_episode, write_episode
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, lowpass_actions
 
@@ -80,6 +80,20 @@ def test_check_passes_on_a_converted_dataset_and_fails_on_an_unfinished_one(data
     shutil.copytree(dataset, broken)
     (broken / "meta" / "info.json").unlink()
     assert not check(broken)["ok"]
+
+
+def test_the_fingerprint_follows_the_content_not_the_key_order_lerobot_wrote(dataset, tmp_path):
+    # LeRobot writes stats.json in set order, which differs between processes for the same data
+    copy = tmp_path / "copy"
+    shutil.copytree(dataset, copy)
+    stats_path = copy / "meta" / "stats.json"
+    stats = json.loads(stats_path.read_text())
+    stats_path.write_text(json.dumps(dict(reversed(list(stats.items()))), indent=4))
+    assert stats_path.read_bytes() != (dataset / "meta" / "stats.json").read_bytes()
+    assert dataset_fingerprint(copy) == dataset_fingerprint(dataset)
+    stats["action"]["max"][0] += 1e-3
+    stats_path.write_text(json.dumps(stats, indent=4))
+    assert dataset_fingerprint(copy) != dataset_fingerprint(dataset)
 
 
 @pytest.mark.parametrize("n_obs_steps, horizon", [(2, 16), (1, 4)])

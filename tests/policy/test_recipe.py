@@ -64,6 +64,22 @@ def test_the_centroid_moves_smoothly_from_the_pad_centre_to_the_contact():
     assert (centroids[1] - centroids[0]).norm() < 1e-3  # a faint touch barely moves it
 
 
+def test_the_contact_offset_is_where_on_the_pad_it_is_touched():
+    pads = [_pad_grid((0.5, 0.0, 0.3)), _pad_grid((0.5, 0.1, 0.3))]
+    deformation = np.zeros((2, 16), np.float32)
+    deformation[0, [0, 1]] = [1.0, 3.0]  # row 0, columns 0 and 1 of pad 0
+    taxels = np.concatenate([np.concatenate([xyz, d[:, None]], axis=1) for xyz, d in zip(pads, deformation)])
+    plain = contact_features(torch.from_numpy(taxels)[None], (2, 4, 4), LO, HI, 2.0, prior_mm=0.0)[0]
+    features = contact_features(torch.from_numpy(taxels)[None], (2, 4, 4), LO, HI, 2.0, prior_mm=0.0, offset_scale_mm=12.0)[0]
+    assert features.shape == (2, 8)
+    torch.testing.assert_close(features[:, :5], plain, equal_nan=True)  # appended: the first five are unchanged (NaN untouched, no prior)
+    centroid_m = (pads[0][[0, 1]] * np.array([[1.0], [3.0]])).sum(0) / 4.0
+    expected_mm = 1000 * (centroid_m - pads[0].mean(0))  # (0, -1.5, -3): the grid's centre is 3 mm along and across
+    torch.testing.assert_close(features[0, 5:], torch.from_numpy(expected_mm / 12.0).float(), atol=1e-5, rtol=0)
+    with_prior = contact_features(torch.from_numpy(taxels)[None], (2, 4, 4), LO, HI, 2.0, offset_scale_mm=12.0)[0]
+    assert torch.all(with_prior[1, 5:] == 0)  # an untouched pad reads no offset
+
+
 def _config(modality, encoding):
     from lerobot.configs.types import FeatureType, PolicyFeature
 
@@ -88,9 +104,17 @@ def test_the_vision_network_is_the_same_whatever_the_tactile_encoding():
         state = model.state_dict()
         assert state.keys() == reference.keys() and all(torch.equal(state[k], reference[k]) for k in state)
     torch.manual_seed(0)
+    offsets = _config("vision", "contact")
+    offsets.contact_offset_scale_mm = 12.0
+    state = ViTacDiffusionModel(offsets).state_dict()
+    assert all(torch.equal(state[k], reference[k]) for k in reference) and state.keys() == reference.keys()
+    torch.manual_seed(0)
     tactile = ViTacDiffusionModel(_config("visual_tactile", "contact")).state_dict()
     added = {k.split(".")[0] for k in tactile.keys() - reference.keys()}
     assert added == {"contact_encoder"}
+    offsets.modality = "visual_tactile"
+    with_offsets = ViTacDiffusionModel(offsets).state_dict()
+    assert with_offsets["contact_encoder.mlp.0.weight"].shape[1] == 3 * 8 and tactile["contact_encoder.mlp.0.weight"].shape[1] == 3 * 5
     # besides the new branch only the conditioning layers widen (by the contact features)
     widened = {k for k in reference if tactile[k].shape != reference[k].shape}
     assert widened and all(k.endswith(("film.1.weight",)) for k in widened), widened

@@ -33,14 +33,23 @@ def dataset_provenance(root: Path | str) -> dict[str, Any]:
 
 def dataset_fingerprint(root: Path | str) -> str:
     """SHA-1 over a LeRobot dataset's metadata files and the names and sizes of its data files:
-    changes whenever the dataset is converted again from other episodes (cheap: no data is read)."""
+    changes whenever the dataset is converted again from other episodes (cheap: no data is read),
+    and only then. JSON files count by their content with sorted keys: LeRobot writes the
+    features of `stats.json` in set order, which Python's string hashing changes from process to
+    process, so the same episodes converted twice differ in key order only."""
     import hashlib
 
     root = Path(root)
     digest = hashlib.sha1()
     for path in sorted(p for p in (root / "meta").rglob("*") if p.is_file()):
         digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
+        content = path.read_bytes()
+        if path.suffix == ".json":
+            try:
+                content = json.dumps(json.loads(content), sort_keys=True).encode()
+            except json.JSONDecodeError:
+                pass  # an unreadable file counts by its bytes
+        digest.update(content)
     for path in sorted(p for p in (root / "data").rglob("*") if p.is_file()):
         digest.update(f"{path.relative_to(root)}:{path.stat().st_size}".encode())
     return digest.hexdigest()
