@@ -20,7 +20,7 @@
 # visual-tactile policy again with its pads reading no deformation (ablation/); the paired
 # outcome tables and peak-force plot (vihateleop_policy.outcomes); learning curves on 20 diagnostic
 # episodes (seeds 5000-5019) in curves/, of the first seed whose training runs are on this machine (a
-# fresh machine that skipped the committed seeds has only the later ones); VIDEOS rollout videos of each
+# fresh machine that skipped the committed seeds has only the later ones: curves_s<seed>/); VIDEOS rollout videos of each
 # first-seed policy (their own short evaluation, since rendering the visual meshes costs more than the
 # simulation). POST=0 stops after the seeds' reports. BACKEND=ray evaluates on a private local Ray
 # instance with 2 CPUs (a batch of one per episode: 1.33x the local backend's episodes/s on two
@@ -97,8 +97,9 @@ for task in ${tasks[@]}; do
     fi
   done
   if [ -n "$curve_seed" ]; then
+    curves="$results/curves"; [ "$curve_seed" = "${seeds[0]}" ] || curves="$results/curves_s${curve_seed}"  # the first seed's stay
     .venv/bin/vihateleop-curve "runs/${tag}_vision_s${curve_seed}" "runs/${tag}_visual_tactile_s${curve_seed}" \
-      --episodes 20 --seed 5000 --workers 2 --every 4 "${blend[@]}" --out "$results/curves"
+      --episodes 20 --seed 5000 --workers 2 --every 4 "${blend[@]}" --out "$curves"
   else
     echo "benchmark.sh: no curves for $tag (no seed's training runs, with their intermediate checkpoints, are on this machine)" >&2
   fi
