@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -59,6 +60,12 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     config = json.loads(config_path.read_text()) if config_path.is_file() else {}
     if not (checkpoint / "model.safetensors").is_file():
         raise FileNotFoundError(f"{run} holds no final checkpoint ({checkpoint}/model.safetensors)")
+    step = re.fullmatch(r"step_(\d+)", checkpoint.parent.name)
+    owner = checkpoint.parents[2] / "config.json" if step and len(checkpoint.parents) > 2 else None
+    if "task" not in config and owner is not None and owner.is_file():
+        # an intermediate checkpoint (<run>/checkpoints/step_N/pretrained_model) is its run's at N steps
+        config = json.loads(owner.read_text())
+        config["train"] = (config.get("train") or {}) | {"steps": int(step.group(1))}
     return checkpoint, config
 
 

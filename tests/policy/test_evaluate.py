@@ -281,6 +281,16 @@ def test_evaluation_refuses_seeds_used_for_the_demonstrations(runs, tmp_path):
     assert evaluate_cli.main(["--policy", str(runs["vision"]), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
 
 
+def test_an_intermediate_checkpoint_is_its_runs_policy_at_that_step(runs, tmp_path):
+    checkpoint = runs["vision"] / "checkpoints" / "step_000004" / "pretrained_model"
+    resolved, config = evaluate_cli.resolve(checkpoint)
+    run_config = json.loads((runs["vision"] / "config.json").read_text())
+    assert resolved == checkpoint and config["task"] == run_config["task"] == "ChipGrasp"
+    assert config["demo_seeds"] == run_config["demo_seeds"] and config["train"]["steps"] == 4
+    # its run's demonstration seeds are known, so evaluating on them is refused as for the run
+    assert evaluate_cli.main(["--policy", str(checkpoint), "--episodes", "2", "--seed", "0", "--out", str(tmp_path / "x.json")]) == 2
+
+
 def test_a_privileged_policy_reads_the_ground_truth_in_training_and_rollout(runs, tmp_path):
     data = runs["vision"].parent / "data"
     run = tmp_path / "privileged"
