@@ -175,13 +175,13 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
 
     import vihateleop_policy  # noqa: F401
     from vihateleop_policy.data import WindowDataset, WindowSpec
+    from vihateleop_policy.evaluation import resolve
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
 
     run = Path(run)
-    exported = (run / "run.json").is_file()  # a committed policy folder (`export`): its own weights, its run's config beside them
-    config = json.loads((run / ("run.json" if exported else "config.json")).read_text())
+    final, config = resolve(run)  # a run folder, an exported policy folder or an intermediate checkpoint
     dataset = Path(dataset or config["dataset"])
-    checkpoint = Path(checkpoint or (run if exported else run / "final"))
+    checkpoint = Path(checkpoint or final)
     policy = ViTacDiffusionPolicy.from_pretrained(checkpoint).eval()
     pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
     c = policy.config
