@@ -52,6 +52,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.errors import ConfigError, InvalidActionError
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.rendering import RenderConfig, SceneRenderer
@@ -95,6 +96,9 @@ class ViHaTeleopEnv(gym.Env):
     grasps: ClassVar[dict[str, PinchGrasp]] = {}
     """The task's pinch grasps by name (`grasping.PinchGrasp`: width, squeeze, fingers, offset,
     lift), shared by its scripted expert and its synthetic operator."""
+    milestones: ClassVar[tuple[Milestone, ...]] = ()
+    """The task's stages before success, in order, as reports count them (`episode.Milestone`:
+    a progress term above a threshold)."""
 
     @classmethod
     def episode_steps(cls) -> int:

@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -31,6 +31,19 @@ NOT_PROGRESS = frozenset({"success", "gentle"})
 
 StepResult = tuple[Any, float, bool, bool, dict[str, Any]]
 """What `env.step` returns: observation, reward, terminated, truncated, info."""
+
+
+class Milestone(NamedTuple):
+    """A stage of a task that an episode reached when the largest value of one of its progress
+    terms exceeded a threshold: `Milestone("tube in the hole", "insert", 0.0)` is reached when
+    `progress["insert"] > 0`. Tasks list theirs in order (`ViHaTeleopEnv.milestones`)."""
+
+    label: str
+    term: str
+    above: float
+
+    def reached(self, progress: Mapping[str, float]) -> bool:
+        return float(progress.get(self.term, -np.inf)) > self.above
 
 
 def failure_reason(

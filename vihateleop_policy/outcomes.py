@@ -10,7 +10,9 @@ of the first side with run i of the second), as in McNemar's test. Writes, into 
 
 - `outcomes.md` / `outcomes.json`: per training seed and pooled, the cross-table of first-side
   outcome x second-side outcome (e.g. how many episodes visual-tactile completes that vision
-  breaks), and each run's outcome counts;
+  breaks), each run's outcome counts, and how far each run's episodes got: how many reached each
+  of the task's milestones (`ViHaTeleopEnv.milestones`, e.g. PegInHole's tube lifted, tube in the
+  hole) and success;
 - `forces.png`: per run, the distribution of each episode's peak single-finger force on the
   fragile object (`peak_finger_force_n`; the largest pad force where the task has no fragile
   object), with the task's break force drawn where it has one.
@@ -28,7 +30,9 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.files import save_figure_atomic, write_text_atomic
+from vihateleop_envs.tasks import task_class
 from vihateleop_policy.report import write_json
 
 SUCCESS = "success"
@@ -52,6 +56,13 @@ def crosstab(first: dict[str, Any], second: dict[str, Any]) -> Counter[tuple[str
     if set(a) != set(b):
         raise ValueError(f"{first['run']} and {second['run']} were evaluated on different episode seeds; they cannot be paired")
     return Counter((a[seed], b[seed]) for seed in a)
+
+
+def milestone_counts(report: dict[str, Any], milestones: tuple[Milestone, ...]) -> dict[str, int]:
+    """Episodes of a report that reached each milestone (from their `progress`), then `success`."""
+    episodes = report["episodes_detail"]
+    counts = {m.label: sum(m.reached(e.get("progress") or {}) for e in episodes) for m in milestones}
+    return {**counts, SUCCESS: sum(bool(e["success"]) for e in episodes)}
 
 
 def _order(outcomes: set[str]) -> list[str]:
@@ -90,6 +101,7 @@ def analyse(folder: Path, extra: list[Path] = ()) -> dict[str, Any]:
             raise ValueError(f"{report['run']} is not an evaluation of {first[0]['task']} on seeds {first[0]['seeds']}")
     pairs = [crosstab(a, b) for a, b in zip(first, second)]
     pooled = sum(pairs, Counter())
+    milestones = task_class(first[0]["task"]).milestones
     return {
         "task": first[0]["task"],
         "labels": labels,
@@ -97,6 +109,7 @@ def analyse(folder: Path, extra: list[Path] = ()) -> dict[str, Any]:
         "pooled": _rows(pooled),
         "counts": {_name(r): dict(Counter(outcome(e) for e in r["episodes_detail"])) for r in first + second + extras},
         "peak_force_n": {_name(r): [peak_force_n(e) for e in r["episodes_detail"]] for r in first + second + extras},
+        "milestones": {_name(r): milestone_counts(r, milestones) for r in first + second + extras},
     }
 
 
@@ -125,6 +138,11 @@ def markdown(result: dict[str, Any]) -> str:
     parts += ["## Outcome counts per run", "", "| run | " + " | ".join(outcomes) + " |", "|" + " --- |" * (len(outcomes) + 1)]
     for name, counts in result["counts"].items():
         parts.append(f"| {name} | " + " | ".join(str(counts.get(o, 0)) for o in outcomes) + " |")
+    stages = list(next(iter(result["milestones"].values())))
+    parts += ["", "## How far the episodes got (episodes that reached each stage)", "",
+              "| run | " + " | ".join(stages) + " |", "|" + " --- |" * (len(stages) + 1)]  # fmt: skip
+    for name, counts in result["milestones"].items():
+        parts.append(f"| {name} | " + " | ".join(str(counts[s]) for s in stages) + " |")
     return "\n".join(parts) + "\n"
 
 
@@ -160,8 +178,6 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError, KeyError) as err:
         print(f"outcomes: {err}", file=sys.stderr)
         return 2
-    from vihateleop_envs.tasks import task_class
-
     write_json(args.folder / "outcomes.json", result)
     write_text_atomic(args.folder / "outcomes.md", markdown(result))
     force_plot(args.folder / "forces.png", result, getattr(task_class(result["task"]), "break_force_n", None))

@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env
 from scene_helpers import drive, env_pinch_grasp
 
 import vihateleop_envs
+from vihateleop_envs.episode import NOT_PROGRESS
 from vihateleop_envs.errors import ConfigError, InvalidActionError
 from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
 
@@ -83,6 +84,8 @@ def test_dense_reward_is_the_sum_of_its_terms_and_sparse_is_success(env):
     env.reset(seed=3)
     _, reward, _, _, info = env.step(env.home_targets())
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
+    milestones = type(env).milestones  # the stages reports count must be progress terms this task has
+    assert milestones and {m.term for m in milestones} <= set(info["reward_terms"]) - NOT_PROGRESS
     sparse = make(type(env).__name__.removesuffix("Env"), reward_type="sparse")
     sparse.reset(seed=3)
     assert sparse.step(sparse.home_targets())[1] == 0.0

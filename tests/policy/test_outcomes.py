@@ -8,9 +8,11 @@ from vihateleop_policy import outcomes
 
 
 def report(run: str, rows: list[tuple[bool, str | None, float]], touch_off: bool = False) -> dict:
-    """A report in evaluate.py's layout: one (success, failure, peak finger force) per episode seed 1000.."""
+    """A report in evaluate.py's layout: one (success, failure, peak finger force) per episode seed 1000..;
+    the chip was lifted in every episode but those that timed out."""
     episodes = [{"index": i, "seed": 1000 + i, "success": ok, "failure": failure, "peak_finger_force_n": force,
-                 "peak_contact_force_n": 2 * force} for i, (ok, failure, force) in enumerate(rows)]  # fmt: skip
+                 "peak_contact_force_n": 2 * force, "progress": {"reach": 0.9, "lift": float(failure != "time_limit")}}
+                for i, (ok, failure, force) in enumerate(rows)]  # fmt: skip
     return {"run": run, "task": "ChipGrasp", "seeds": [1000, 1000 + len(rows) - 1], "touch_off": touch_off,
             "episodes_detail": episodes}  # fmt: skip
 
@@ -43,6 +45,8 @@ def test_crosstab_pairs_episodes_by_seed_and_pools_over_training_seeds(folder):
     assert result["counts"]["vision_s0"] == {"broken": 2, "success": 1, "time_limit": 1}
     assert result["counts"]["visual_tactile_s0 (touch off)"] == {"broken": 1, "success": 1, "time_limit": 2}
     assert result["peak_force_n"]["vision_s1"] == [0.8, 1.5, 0.4, 0.8]
+    assert result["milestones"]["vision_s0"] == {"chip lifted": 3, "success": 1}
+    assert result["milestones"]["visual_tactile_s0 (touch off)"] == {"chip lifted": 2, "success": 1}
 
 
 def test_a_single_pair_comparison_is_read_with_one_run_per_side(folder):
@@ -67,6 +71,7 @@ def test_cli_writes_the_tables_and_the_force_plot(folder, capsys):
     assert outcomes.main([str(folder), "--extra", str(folder / "ablation.json")]) == 0
     table = (folder / "outcomes.md").read_text()
     assert "| broken | 3 | 0 | 0 | 3 |" in table  # pooled: three episodes vision breaks, visual-tactile completes
+    assert "| run | chip lifted | success |" in table and "| vision_s0 | 3 | 1 |" in table
     assert (folder / "forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((folder / "outcomes.json").read_text())["task"] == "ChipGrasp"
     assert outcomes.main([str(folder / "nothing")]) == 2 and "holds no comparison.json" in capsys.readouterr().err

@@ -8,6 +8,7 @@ import numpy as np
 from vihateleop_envs.assets.objects import add_cylinder_object
 from vihateleop_envs.contacts import FingerForces
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness, tilt_rad
 
@@ -63,6 +64,7 @@ class BimanualHandoverEnv(ViHaTeleopEnv):
     episode_s = 40.0
     privileged_bodies = ("container",)
     task_description = "Pick up the container with the right hand and hand it over to the left hand without spilling."
+    milestones = (Milestone("container lifted", "lift", 0.0), Milestone("held by the left hand alone", "left_only", 0.0))
     grasps = {
         "top": PinchGrasp(2 * BOTTLE_RADIUS_M, 0.02, offset_z_m=BOTTLE_HALF_HEIGHT_M - 0.03, lift_m=0.12, axis_world=(1.0, 0.0, 0.0)),
         "side": PinchGrasp(2 * BOTTLE_RADIUS_M, 0.02, offset_z_m=-0.035, lift_m=0.0, axis_world=(1.0, 0.0, 0.0),

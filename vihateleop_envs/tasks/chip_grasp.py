@@ -8,8 +8,15 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from vihateleop_envs.assets.objects import SLOT_STAND_BASE_M, SLOT_STAND_WALL_M, add_box_object, add_ring_container, add_slot_stand
+from vihateleop_envs.assets.objects import (
+    SLOT_STAND_BASE_M,
+    SLOT_STAND_WALL_M,
+    add_box_object,
+    add_ring_container,
+    add_slot_stand,
+)
 from vihateleop_envs.env import TaskStatus
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.fragile import FragileObjectEnv
 from vihateleop_envs.tasks.shaping import closeness
@@ -73,6 +80,7 @@ class ChipGraspEnv(FragileObjectEnv):
     privileged_bodies = ("chip",)
     privileged_target_dim = 2
     task_description = "Pick up the chip and put it into the tube container without breaking it."
+    milestones = (Milestone("chip lifted", "lift", 0.0),)
     grasps = {"chip": PinchGrasp(2 * CHIP_HALF_M[1], 0.0015, offset_z_m=0.005, lift_m=0.1, fragile=True)}
     """Across the upright chip's faces, squeezed by 1.5 mm."""
     fragile_body = "chip"

@@ -8,6 +8,7 @@ import numpy as np
 from vihateleop_envs.assets.objects import add_box_object
 from vihateleop_envs.contacts import FingerForces
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness, yaw_quat
 
@@ -64,6 +65,7 @@ class CubeStackEnv(ViHaTeleopEnv):
     episode_s = 60.0
     privileged_bodies = tuple(f"{name}_cube" for name in CUBES)
     task_description = "Stack the blue cube on the red cube, then the yellow cube on the blue cube."
+    milestones = (Milestone("a cube lifted", "lift", 0.0), Milestone("blue on red", "stacked", 0.0))
     grasps = {"cube": PinchGrasp(2 * CUBE_HALF_M, 0.015, offset_z_m=0.004, lift_m=0.12, axis_world=None)}
     """One grasp for each cube: across the faces nearest the left-right axis."""
 

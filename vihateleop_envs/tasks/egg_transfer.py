@@ -7,6 +7,7 @@ import numpy as np
 
 from vihateleop_envs.assets.objects import add_ring_container, add_round_object
 from vihateleop_envs.env import TaskStatus
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.fragile import FragileObjectEnv
 from vihateleop_envs.tasks.shaping import closeness
@@ -64,6 +65,7 @@ class EggTransferEnv(FragileObjectEnv):
     privileged_bodies = ("egg",)
     privileged_target_dim = 2
     task_description = "Pick up the egg and place it in the bowl without breaking it."
+    milestones = (Milestone("egg lifted", "lift", 0.0),)
     grasps = {"egg": PinchGrasp(2 * EGG_RADII_M[0], 0.004, offset_z_m=0.002, lift_m=0.12, fragile=True)}
     """A light pinch across the lying egg: about 1.5 N on the thumb against the 2.5 N break force."""
     fragile_body = "egg"

@@ -7,6 +7,7 @@ import numpy as np
 
 from vihateleop_envs.assets.objects import add_open_box, add_round_object
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness
 
@@ -65,6 +66,7 @@ class FruitPlaceEnv(ViHaTeleopEnv):
     privileged_bodies = tuple(FRUITS)
     privileged_target_dim = 2
     task_description = "Place the orange in the basket, then the lime in the same basket."
+    milestones = (Milestone("a fruit lifted", "lift", 0.0), Milestone("the orange in the basket", "in_basket", 0.0))
     grasps = {name: PinchGrasp(2 * fruit["radius_m"], 0.015, lift_m=0.14) for name, fruit in FRUITS.items()}
 
     def _add_objects(self, spec: mujoco.MjSpec) -> None:

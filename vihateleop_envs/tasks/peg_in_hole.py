@@ -7,6 +7,7 @@ import numpy as np
 
 from vihateleop_envs.assets.objects import add_cylinder_object, add_hole_block
 from vihateleop_envs.env import TaskStatus, ViHaTeleopEnv
+from vihateleop_envs.episode import Milestone
 from vihateleop_envs.grasping import PinchGrasp
 from vihateleop_envs.tasks.shaping import closeness, tilt_rad
 
@@ -66,6 +67,7 @@ class PegInHoleEnv(ViHaTeleopEnv):
     privileged_bodies = ("tube",)
     privileged_target_dim = 3
     task_description = "Pull the tube out of its hole and insert it into the other hole."
+    milestones = (Milestone("tube lifted", "lift", 0.0), Milestone("tube in the hole", "insert", 0.0))
     grasps = {"tube": PinchGrasp(2 * TUBE_RADIUS_M, 0.012, ("if",), offset_z_m=TUBE_HALF_LENGTH_M - 0.018, lift_m=0.075,
                                  axis_world=(1.0, 0.0, 0.0))}  # fmt: skip
     """Thumb against index near the tube's top, above the block it stands in."""
