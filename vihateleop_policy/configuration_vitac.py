@@ -60,6 +60,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             contact lies (the centroid's offset from the pad centre, divided by this; half the
             pad's length, 12 mm, keeps it within [-1, 1]): what an object's position in the hand
             is linear in (`encoder.contact_features`).
+        touch_dropout: training only: the probability that a sample's pads read no deformation
+            (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
+            the taxels keep their positions). Modality dropout: a policy that leans on contact
+            wherever it can otherwise learns too little of the camera for the stages without
+            contact (after releasing an object). Ignored by vision policies, which have no touch.
         point_colour: give every visual point its RGB (`observation.point_cloud_rgb`, 0-1) as three
             more point features (0 for taxels); needs a dataset recorded with colours. Where
             objects differ only in colour (the cubes of CubeStack) an xyz cloud cannot tell them apart.
@@ -119,6 +124,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     contact_feature_dim: int = 32
     contact_threshold_mm: float = 0.05
     contact_offset_scale_mm: float | None = None
+    touch_dropout: float = 0.0
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -191,6 +197,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("tactile_pool > 1 and contact features need tactile_grid (P, H, W)")
         if self.contact_offset_scale_mm is not None and self.contact_offset_scale_mm <= 0:
             raise ValueError(f"contact_offset_scale_mm must be > 0 or None, got {self.contact_offset_scale_mm}")
+        if not 0.0 <= self.touch_dropout < 1.0:
+            raise ValueError(f"touch_dropout is a probability in [0, 1), got {self.touch_dropout}")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 

@@ -120,6 +120,8 @@ class ViTacDiffusionModel(nn.Module):
 
     def compute_loss(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> Tensor:
         """DDPM: noise the action chunk at a random step k, regress the noise (or the chunk)."""
+        if self.config.uses_tactile and self.config.touch_dropout > 0:
+            batch = self._drop_touch(batch, generator)
         actions = batch[ACTION]
         condition = self.encode(batch)
         noise = torch.randn(actions.shape, generator=generator, device=actions.device)
@@ -134,6 +136,14 @@ class ViTacDiffusionModel(nn.Module):
             raise KeyError(f"do_mask_loss_for_padding needs {ACTION}_is_pad in the batch")
         valid = (~batch[f"{ACTION}_is_pad"]).unsqueeze(-1).expand_as(loss)
         return loss[valid].mean()  # the mean over real targets only, not diluted by the padded ones
+
+    def _drop_touch(self, batch: dict[str, Tensor], generator: torch.Generator | None) -> dict[str, Tensor]:
+        """The batch with each sample's deformation zeroed with probability `touch_dropout`."""
+        taxels = batch[TACTILE_POINTS]
+        keep = torch.rand(taxels.shape[0], generator=generator, device=taxels.device) >= self.config.touch_dropout
+        taxels = taxels.clone()
+        taxels[..., 3] *= keep.to(taxels.dtype).view(-1, *([1] * (taxels.dim() - 2)))
+        return {**batch, TACTILE_POINTS: taxels}
 
     @torch.no_grad()
     def sample(self, batch: dict[str, Tensor], noise: Tensor | None = None, generator: torch.Generator | None = None) -> Tensor:

@@ -318,3 +318,52 @@ def test_train_py_killed_with_sigkill_resumes_to_the_weights_of_an_uninterrupted
     a = load_file(tmp_path / "straight" / "final" / "model.safetensors")
     b = load_file(tmp_path / "killed" / "final" / "model.safetensors")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def _mean_error(trainer: Trainer, touch: bool) -> float:
+    """Mean absolute error of the sampled chunks against the demonstrations, with the pads read
+    as they were or (touch=False) reading no deformation, as `evaluate.py --touch-off` does."""
+    errors = []
+    for episode in range(4):
+        frames = list(tiny_frames(episode))
+        for t in (3, 9, 14):
+            batch = {k: torch.stack([torch.from_numpy(frames[max(t - 1, 0)][k]), torch.from_numpy(frames[t][k])])[None]
+                     for k in trainer.policy.observation_keys}  # fmt: skip
+            if not touch:
+                batch[TACTILE_POINTS][..., 3] = 0.0
+            noise = torch.randn((1, trainer.policy_cfg.horizon, 4), generator=torch.Generator().manual_seed(0))
+            chunk = trainer.postprocessor(trainer.ema.model.generate_actions(trainer.preprocessor(batch), noise))[0]
+            want = np.stack([frames[min(t + k, len(frames) - 1)]["action"] for k in range(4)])
+            errors.append(np.abs(chunk.numpy() - want).mean())
+    return float(np.mean(errors))
+
+
+def test_touch_dropout_teaches_the_policy_to_act_without_touch(tiny_dataset, tmp_path, trained):
+    """In the tiny demonstrations the point cluster tells the episode apart as well as the
+    deformation does. A policy trained with its pads always reading lost with touch off; one
+    trained with touch dropout acts from the camera as well as with touch."""
+    dropout = Trainer(tiny_dataset, tmp_path / "dropout", "visual_tactile", TINY_POLICY | {"touch_dropout": 0.5}, FAST, "cpu")
+    dropout.run(progress=False)
+    std = np.stack([f["action"] for e in range(4) for f in tiny_frames(e)]).std(axis=0).mean()
+    assert _mean_error(dropout, touch=True) < 0.1 * std
+    assert _mean_error(dropout, touch=False) < 0.1 * std
+    assert _mean_error(trained, touch=False) > 2 * _mean_error(dropout, touch=False)
+    config = json.loads((dropout.out / "final" / "config.json").read_text())
+    assert config["touch_dropout"] == 0.5
+
+
+def test_touch_dropout_zeroes_whole_samples_and_keeps_the_taxel_positions(trained):
+    model = trained.ema.model
+    config = dataclasses.replace(model.config, touch_dropout=0.3)
+    taxels = torch.rand(4000, 2, 12, 4) + 0.1
+    old_config, model.config = model.config, config
+    try:
+        dropped = model._drop_touch({TACTILE_POINTS: taxels}, torch.Generator().manual_seed(0))[TACTILE_POINTS]
+    finally:
+        model.config = old_config
+    torch.testing.assert_close(dropped[..., :3], taxels[..., :3])
+    zeroed = (dropped[..., 3] == 0).flatten(1)
+    assert (zeroed.all(1) | ~zeroed.any(1)).all()  # a sample loses all its touch or none
+    assert abs(zeroed.all(1).float().mean().item() - 0.3) < 0.03
+    with pytest.raises(ValueError, match="touch_dropout"):
+        dataclasses.replace(model.config, touch_dropout=1.0)
