@@ -64,7 +64,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
             the taxels keep their positions). Modality dropout: a policy that leans on contact
             wherever it can otherwise learns too little of the camera for the stages without
-            contact (after releasing an object). Ignored by vision policies, which have no touch.
+            contact (after releasing an object). 1 is a diagnostic, not a benchmark setting: the
+            contact branch's inputs without touch (the pads' kinematic positions), to be rolled
+            out with `--touch-off`. Ignored by vision policies, which have no touch.
         point_colour: give every visual point its RGB (`observation.point_cloud_rgb`, 0-1) as three
             more point features (0 for taxels); needs a dataset recorded with colours. Where
             objects differ only in colour (the cubes of CubeStack) an xyz cloud cannot tell them apart.
@@ -197,8 +199,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("tactile_pool > 1 and contact features need tactile_grid (P, H, W)")
         if self.contact_offset_scale_mm is not None and self.contact_offset_scale_mm <= 0:
             raise ValueError(f"contact_offset_scale_mm must be > 0 or None, got {self.contact_offset_scale_mm}")
-        if not 0.0 <= self.touch_dropout < 1.0:
-            raise ValueError(f"touch_dropout is a probability in [0, 1), got {self.touch_dropout}")
+        if not 0.0 <= self.touch_dropout <= 1.0:
+            raise ValueError(f"touch_dropout is a probability in [0, 1], got {self.touch_dropout}")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 

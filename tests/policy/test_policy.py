@@ -366,4 +366,4 @@ def test_touch_dropout_zeroes_whole_samples_and_keeps_the_taxel_positions(traine
     assert (zeroed.all(1) | ~zeroed.any(1)).all()  # a sample loses all its touch or none
     assert abs(zeroed.all(1).float().mean().item() - 0.3) < 0.03
     with pytest.raises(ValueError, match="touch_dropout"):
-        dataclasses.replace(model.config, touch_dropout=1.0)
+        dataclasses.replace(model.config, touch_dropout=1.5)
