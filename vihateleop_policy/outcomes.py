@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections import Counter
 from pathlib import Path
@@ -102,20 +103,36 @@ def analyse(folder: Path, extra: list[Path] = ()) -> dict[str, Any]:
     pairs = [crosstab(a, b) for a, b in zip(first, second)]
     pooled = sum(pairs, Counter())
     milestones = task_class(first[0]["task"]).milestones
+    reports = first + second + extras
+    names = run_names(reports)
     return {
         "task": first[0]["task"],
         "labels": labels,
         "per_seed": [{"runs": [a["run"], b["run"]], "table": _rows(t)} for a, b, t in zip(first, second, pairs)],
         "pooled": _rows(pooled),
-        "counts": {_name(r): dict(Counter(outcome(e) for e in r["episodes_detail"])) for r in first + second + extras},
-        "peak_force_n": {_name(r): [peak_force_n(e) for e in r["episodes_detail"]] for r in first + second + extras},
-        "milestones": {_name(r): milestone_counts(r, milestones) for r in first + second + extras},
+        "counts": {n: dict(Counter(outcome(e) for e in r["episodes_detail"])) for n, r in zip(names, reports)},
+        "peak_force_n": {n: [peak_force_n(e) for e in r["episodes_detail"]] for n, r in zip(names, reports)},
+        "milestones": {n: milestone_counts(r, milestones) for n, r in zip(names, reports)},
     }
 
 
-def _name(report: dict[str, Any]) -> str:
-    name = Path(report["run"]).name
-    return f"{name} (touch off)" if report.get("touch_off") else name
+def run_names(reports: list[dict[str, Any]]) -> list[str]:
+    """Each report's run folder name, "(touch off)" added for an ablation; runs whose folders share
+    a name (an experiment's `visual_tactile_s0` beside the benchmark's) are named by their paths
+    below the folder the colliding ones have in common."""
+    paths = [Path(r["run"]) for r in reports]
+    names = [p.name for p in paths]
+    for name in set(names):
+        same = [i for i, n in enumerate(names) if n == name]
+        if len({paths[i] for i in same}) > 1:
+            common = Path(os.path.commonpath([paths[i] for i in same]))
+            for i in same:
+                names[i] = paths[i].relative_to(common).as_posix()
+    names = [f"{n} (touch off)" if r.get("touch_off") else n for n, r in zip(names, reports)]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"the same run is given twice: {', '.join(repeated)}")
+    return names
 
 
 def _rows(table: Counter[tuple[str, str]]) -> list[dict[str, Any]]:

@@ -75,3 +75,15 @@ def test_cli_writes_the_tables_and_the_force_plot(folder, capsys):
     assert (folder / "forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((folder / "outcomes.json").read_text())["task"] == "ChipGrasp"
     assert outcomes.main([str(folder / "nothing")]) == 2 and "holds no comparison.json" in capsys.readouterr().err
+
+
+def test_runs_with_the_same_folder_name_keep_their_own_rows(folder):
+    """An experiment's visual_tactile_s0 beside the benchmark's: both counted, named by path."""
+    ok, late = (True, None, 0.8), (False, "time_limit", 0.2)
+    (folder / "other.json").write_text(json.dumps(report("q/experiment/visual_tactile_s0", [late, late, late, ok])))
+    result = outcomes.analyse(folder, [folder / "other.json"])
+    assert result["counts"]["p/visual_tactile_s0"] == {"success": 3, "dropped": 1}
+    assert result["counts"]["q/experiment/visual_tactile_s0"] == {"success": 1, "time_limit": 3}
+    assert result["counts"]["vision_s0"] == {"broken": 2, "success": 1, "time_limit": 1}
+    with pytest.raises(ValueError, match="the same run is given twice: vision_s0"):
+        outcomes.run_names([report("p/vision_s0", [ok]), report("p/vision_s0", [late])])
