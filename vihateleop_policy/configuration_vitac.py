@@ -62,9 +62,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             is linear in (`encoder.contact_features`).
         touch_dropout: training only: the probability that a sample's pads read no deformation
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
-            the taxels keep their positions). Modality dropout: a policy that leans on contact
-            wherever it can otherwise learns too little of the camera for the stages without
-            contact (after releasing an object). 1 is a diagnostic, not a benchmark setting: the
+            the taxels keep their positions). Modality dropout, meant to keep a policy from
+            leaning on contact for what the camera also shows (on FruitPlace 0.5 did not help:
+            results/benchmark/README.md). 1 is a diagnostic, not a benchmark setting: the
             contact branch's inputs without touch (the pads' kinematic positions), to be rolled
             out with `--touch-off`. Ignored by vision policies, which have no touch.
         point_colour: give every visual point its RGB (`observation.point_cloud_rgb`, 0-1) as three
