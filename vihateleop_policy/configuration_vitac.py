@@ -60,6 +60,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             contact lies (the centroid's offset from the pad centre, divided by this; half the
             pad's length, 12 mm, keeps it within [-1, 1]): what an object's position in the hand
             is linear in (`encoder.contact_features`).
+        contact_moments: also give the contact branch each contact patch's second moments (its
+            shape and orientation, scaled by `contact_offset_scale_mm`, which it needs): how a
+            held object is tilted in the grasp, which moves its centre away from the contact.
         touch_dropout: training only: the probability that a sample's pads read no deformation
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
             the taxels keep their positions). Modality dropout, meant to keep a policy from
@@ -126,6 +129,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     contact_feature_dim: int = 32
     contact_threshold_mm: float = 0.05
     contact_offset_scale_mm: float | None = None
+    contact_moments: bool = False
     touch_dropout: float = 0.0
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
@@ -199,6 +203,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("tactile_pool > 1 and contact features need tactile_grid (P, H, W)")
         if self.contact_offset_scale_mm is not None and self.contact_offset_scale_mm <= 0:
             raise ValueError(f"contact_offset_scale_mm must be > 0 or None, got {self.contact_offset_scale_mm}")
+        if self.contact_moments and self.contact_offset_scale_mm is None:
+            raise ValueError("contact_moments are scaled by contact_offset_scale_mm: set it too (12.0, half a pad's length)")
         if not 0.0 <= self.touch_dropout <= 1.0:
             raise ValueError(f"touch_dropout is a probability in [0, 1], got {self.touch_dropout}")
         if self.deformation_full_scale_mm <= 0:

@@ -64,6 +64,8 @@ CONTACT_FEATURES = 5
 """Per pad: contact centroid x, y, z (normalised like the cloud), mean deformation, contact area."""
 CONTACT_OFFSET_FEATURES = 3
 """Per pad, with `contact_offset_scale_mm`: the centroid's offset from the pad centre, x, y, z."""
+CONTACT_MOMENT_FEATURES = 6
+"""Per pad, with `contact_moments`: the contact patch's second moments xx, xy, xz, yy, yz, zz."""
 
 
 def contact_features(
@@ -75,9 +77,11 @@ def contact_features(
     contact_threshold_mm: float = 0.05,
     prior_mm: float = 0.05,
     offset_scale_mm: float | None = None,
+    moments: bool = False,
 ) -> Tensor:
     """Where and how hard each pad is touched: (B, P*H*W, 4) taxels -> (B, P, CONTACT_FEATURES),
-    or (B, P, CONTACT_FEATURES + CONTACT_OFFSET_FEATURES) with `offset_scale_mm`.
+    (B, P, CONTACT_FEATURES + CONTACT_OFFSET_FEATURES) with `offset_scale_mm`, and
+    CONTACT_MOMENT_FEATURES more per pad with `moments` (which needs `offset_scale_mm`).
 
     For pad p with taxel positions x_i (m) and deformations d_i (mm), i = 1..n (n = H W):
 
@@ -85,6 +89,8 @@ def contact_features(
         mean_p     = sum_i d_i / (n * deformation_full_scale_mm)
         area_p     = #{i : d_i > contact_threshold_mm} / n
         offset_p   = 1000 (centroid_p - mean_i x_i) / offset_scale_mm     (with offset_scale_mm)
+        moment_p   = 1e6 sum_i d_i r_i r_i^T / ((sum_i d_i + prior_mm) offset_scale_mm^2),
+                     r_i = x_i - centroid_p, its six entries on and above the diagonal (with moments)
 
     The centroid is the deformation-weighted contact point; the small prior pulls it to the pad
     centre when nothing touches, so it moves smoothly from the pad centre to the contact patch
@@ -93,8 +99,11 @@ def contact_features(
     visual points by differences. The offset is where on the pad the contact lies (base-frame
     axes, zero without contact): an object's position in the hand is the mean of the touching
     pads' offsets plus a term of the grasp's geometry, linear in these features, whereas from the
-    centroid alone it takes the hand's forward kinematics. Taxels must come in row-major pad
-    grids (the sensor's order).
+    centroid alone it takes the hand's forward kinematics. The moments are the patch's shape
+    and orientation (base-frame axes, zero without contact): an object pressed along a line, a
+    tube's side, leaves a band whose long axis is the object's axis, so the moments say how the
+    object is tilted in the grasp, and with the offsets where its centre lies, away from the
+    contact by the grasp's lever arm. Taxels must come in row-major pad grids (the sensor's order).
     """
     B = taxels.shape[0]
     P, H, W = grid
@@ -109,6 +118,13 @@ def contact_features(
     features = [centroid, mean, area]
     if offset_scale_mm is not None:
         features.append((centroid_m - centre) * (1000.0 / offset_scale_mm))
+    if moments:
+        if offset_scale_mm is None:
+            raise ValueError("contact moments are scaled by offset_scale_mm: give it too")
+        r = xyz - centroid_m.unsqueeze(-2)
+        second = torch.einsum("bpn,bpni,bpnj->bpij", d, r, r) / (weight + prior_mm).unsqueeze(-1)
+        upper = torch.triu_indices(3, 3, device=taxels.device)
+        features.append(second[..., upper[0], upper[1]] * (1e6 / offset_scale_mm**2))
     return torch.cat(features, dim=-1)
 
 

@@ -26,7 +26,7 @@ from vihateleop_policy.configuration_vitac import (
     ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
-    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder,
+    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder,
     contact_features, fuse_points, pool_taxels,
 )  # fmt: skip
 from vihateleop_policy.unet import ConditionalUnet1D
@@ -46,6 +46,7 @@ class ViTacDiffusionModel(nn.Module):
         step_dim = config.point_feature_dim + config.state_feature_dim
         if config.uses_contact_features:
             per_pad = CONTACT_FEATURES + (CONTACT_OFFSET_FEATURES if config.contact_offset_scale_mm is not None else 0)
+            per_pad += CONTACT_MOMENT_FEATURES if config.contact_moments else 0
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
             step_dim += config.contact_feature_dim
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
@@ -89,6 +90,12 @@ class ViTacDiffusionModel(nn.Module):
     def _denoiser(self, batch_size: int):
         return self._traced_unet if self._traced_unet is not None and batch_size == self._traced_batch else self.unet
 
+    def contact_inputs(self, taxels: Tensor) -> Tensor:
+        """(B, P*H*W, 4) taxels -> (B, P, F) the contact branch's per-pad features (`encoder.contact_features`)."""
+        c = self.config
+        return contact_features(taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
+                                c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm, moments=c.contact_moments)  # fmt: skip
+
     def encode(self, batch: dict[str, Tensor]) -> Tensor:
         """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""
         c = self.config
@@ -105,11 +112,7 @@ class ViTacDiffusionModel(nn.Module):
             state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
         parts = [self.point_encoder(points), self.state_encoder(state)]
         if c.uses_contact_features:
-            contacts = contact_features(
-                taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, c.contact_threshold_mm,
-                offset_scale_mm=c.contact_offset_scale_mm,
-            )  # fmt: skip
-            parts.append(self.contact_encoder(contacts))
+            parts.append(self.contact_encoder(self.contact_inputs(taxels)))
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
             scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None

@@ -20,7 +20,8 @@ episodes by leave-one-episode-group-out validation. Features probed:
   encoder output and the whole condition vector;
 - the same network with its initial (random) weights, the baseline a feature must beat;
 - raw inputs: the joint state, and the analytic per-pad contact features (`encoder.contact_features`),
-  without and with the contact's offset from each pad centre.
+  without and with the contact's offset from each pad centre, and with the contact patches'
+  second moments too (a held object's tilt).
 
 Errors are RMS over frames of the error norm, in millimetres, in 3-D, horizontally (x, y: what
 lines a peg up with a hole) and vertically, next to the spread of the target (the error of
@@ -120,7 +121,7 @@ def probe(features: np.ndarray, target: np.ndarray, episode: np.ndarray, test: n
 @torch.no_grad()
 def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
     """The observation encoder's parts for a batch of windows (each (B, D), last observation step)."""
-    from vihateleop_policy.encoder import contact_features, fuse_points, pool_taxels
+    from vihateleop_policy.encoder import fuse_points, pool_taxels
 
     model, c = policy.model, policy.config
     batch = preprocessor(batch)
@@ -136,9 +137,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
            "condition": model.encode(batch)}  # fmt: skip
     if c.uses_contact_features:
-        raw = contact_features(taxels, c.tactile_grid, model.workspace_min, model.workspace_max, c.deformation_full_scale_mm,
-                               c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm)  # fmt: skip
-        out["contact_encoder"] = model.contact_encoder(raw)
+        out["contact_encoder"] = model.contact_encoder(model.contact_inputs(taxels))
     return {k: v.float().numpy() for k, v in out.items()}
 
 
@@ -163,6 +162,8 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
         feature_sets["raw/contact_features"] = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm).flatten(1).numpy()
         feature_sets["raw/contact_features+offsets"] = contact_features(
             taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM).flatten(1).numpy()  # fmt: skip
+        feature_sets["raw/contact_features+offsets+moments"] = contact_features(
+            taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM, moments=True).flatten(1).numpy()  # fmt: skip
     return feature_sets
 
 
