@@ -63,6 +63,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         contact_moments: also give the contact branch each contact patch's second moments (its
             shape and orientation, scaled by `contact_offset_scale_mm`, which it needs): how a
             held object is tilted in the grasp, which moves its centre away from the contact.
+        contact_passthrough: the contact branch outputs its per-pad features themselves beside its
+            MLP's output, so the U-Net's conditioning reads the contact geometry linearly; a small
+            MLP trained for a few thousand steps keeps only part of it (results/recipe/README.md).
         touch_dropout: training only: the probability that a sample's pads read no deformation
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
             the taxels keep their positions). Modality dropout, meant to keep a policy from
@@ -130,6 +133,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     contact_threshold_mm: float = 0.05
     contact_offset_scale_mm: float | None = None
     contact_moments: bool = False
+    contact_passthrough: bool = False
     touch_dropout: float = 0.0
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None

@@ -48,7 +48,7 @@ class ViTacDiffusionModel(nn.Module):
             per_pad = CONTACT_FEATURES + (CONTACT_OFFSET_FEATURES if config.contact_offset_scale_mm is not None else 0)
             per_pad += CONTACT_MOMENT_FEATURES if config.contact_moments else 0
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
-            step_dim += config.contact_feature_dim
+            step_dim += config.contact_feature_dim + (config.tactile_grid[0] * per_pad if config.contact_passthrough else 0)
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
         self.unet = ConditionalUnet1D(
             self.action_dim, cond_dim, config.down_dims, config.kernel_size, config.n_groups,
@@ -90,11 +90,14 @@ class ViTacDiffusionModel(nn.Module):
     def _denoiser(self, batch_size: int):
         return self._traced_unet if self._traced_unet is not None and batch_size == self._traced_batch else self.unet
 
-    def contact_inputs(self, taxels: Tensor) -> Tensor:
-        """(B, P*H*W, 4) taxels -> (B, P, F) the contact branch's per-pad features (`encoder.contact_features`)."""
+    def contact_branch(self, taxels: Tensor) -> Tensor:
+        """(B, P*H*W, 4) taxels -> (B, D) the contact branch's output: its MLP over the per-pad
+        contact features (`encoder.contact_features`), and with `contact_passthrough` the features too."""
         c = self.config
-        return contact_features(taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
-                                c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm, moments=c.contact_moments)  # fmt: skip
+        contacts = contact_features(taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
+                                    c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm, moments=c.contact_moments)  # fmt: skip
+        encoded = self.contact_encoder(contacts)
+        return torch.cat([encoded, contacts.flatten(1)], dim=-1) if c.contact_passthrough else encoded
 
     def encode(self, batch: dict[str, Tensor]) -> Tensor:
         """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""
@@ -112,7 +115,7 @@ class ViTacDiffusionModel(nn.Module):
             state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
         parts = [self.point_encoder(points), self.state_encoder(state)]
         if c.uses_contact_features:
-            parts.append(self.contact_encoder(self.contact_inputs(taxels)))
+            parts.append(self.contact_branch(taxels))
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
             scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None

@@ -137,7 +137,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
            "condition": model.encode(batch)}  # fmt: skip
     if c.uses_contact_features:
-        out["contact_encoder"] = model.contact_encoder(model.contact_inputs(taxels))
+        out["contact_encoder"] = model.contact_branch(taxels)
     return {k: v.float().numpy() for k, v in out.items()}
 
 

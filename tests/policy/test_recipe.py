@@ -80,6 +80,29 @@ def test_the_contact_offset_is_where_on_the_pad_it_is_touched():
     assert torch.all(with_prior[1, 5:] == 0)  # an untouched pad reads no offset
 
 
+def test_the_contact_moments_are_the_patch_orientation():
+    pads = [_pad_grid((0.5, 0.0, 0.3)), _pad_grid((0.5, 0.1, 0.3)), _pad_grid((0.6, 0.0, 0.4))]
+    deformation = np.zeros((3, 16), np.float32)
+    deformation[0, [1, 5, 9, 13]] = 1.0  # column 1 of pad 0, every row: a band along z (a vertical tube's side)
+    deformation[1, [0, 5, 10, 15]] = 2.0  # pad 1's diagonal: the band tilted 45 degrees in the y-z plane
+    taxels = torch.from_numpy(np.concatenate([np.concatenate([xyz, d[:, None]], axis=1) for xyz, d in zip(pads, deformation)]))[None]
+    offsets = contact_features(taxels, (3, 4, 4), LO, HI, 2.0, offset_scale_mm=12.0)[0]
+    features = contact_features(taxels, (3, 4, 4), LO, HI, 2.0, offset_scale_mm=12.0, moments=True)[0]
+    assert features.shape == (3, 14)
+    torch.testing.assert_close(features[:, :8], offsets)  # appended after the offsets
+    exact = contact_features(taxels, (3, 4, 4), LO, HI, 2.0, prior_mm=0.0, offset_scale_mm=12.0, moments=True)[0, :2, 8:]
+    var_mm2 = 5.0 / 12.0**2  # rows at 0, 2, 4, 6 mm: variance 5 mm^2, in half pad lengths squared
+    #                                    xx   xy   xz   yy       yz       zz
+    torch.testing.assert_close(exact[0], torch.tensor([0.0, 0.0, 0.0, 0.0, 0.0, var_mm2]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(exact[1], torch.tensor([0.0, 0.0, 0.0, var_mm2, var_mm2, var_mm2]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(features[:2, 8:], exact, atol=1e-5, rtol=0.02)  # the prior shrinks them by 0.05 mm / (total + 0.05 mm)
+    assert torch.all(features[2, 8:] == 0)  # an untouched pad has no patch
+    with pytest.raises(ValueError, match="offset_scale_mm"):
+        contact_features(taxels, (3, 4, 4), LO, HI, 2.0, moments=True)
+    with pytest.raises(ValueError, match="contact_offset_scale_mm"):
+        dataclasses.replace(_config("visual_tactile", "contact"), contact_moments=True)
+
+
 def _config(modality, encoding):
     from lerobot.configs.types import FeatureType, PolicyFeature
 
@@ -115,6 +138,17 @@ def test_the_vision_network_is_the_same_whatever_the_tactile_encoding():
     offsets.modality = "visual_tactile"
     with_offsets = ViTacDiffusionModel(offsets).state_dict()
     assert with_offsets["contact_encoder.mlp.0.weight"].shape[1] == 3 * 8 and tactile["contact_encoder.mlp.0.weight"].shape[1] == 3 * 5
+    moments = ViTacDiffusionModel(dataclasses.replace(offsets, contact_moments=True)).state_dict()
+    assert moments["contact_encoder.mlp.0.weight"].shape[1] == 3 * 14
+    passthrough = ViTacDiffusionModel(dataclasses.replace(offsets, contact_moments=True, contact_passthrough=True))
+    assert passthrough.state_dict().keys() == moments.keys()  # no new weights: the conditioning widens by the raw features
+    taxels = torch.rand(2, 12, 4)
+    out = passthrough.contact_branch(taxels)
+    assert out.shape == (2, 32 + 3 * 14)
+    c = passthrough.config
+    raw = contact_features(taxels, c.tactile_grid, passthrough.workspace_min, passthrough.workspace_max, c.deformation_full_scale_mm,
+                           c.contact_threshold_mm, offset_scale_mm=12.0, moments=True)  # fmt: skip
+    torch.testing.assert_close(out, torch.cat([passthrough.contact_encoder(raw), raw.flatten(1)], dim=-1))
     # besides the new branch only the conditioning layers widen (by the contact features)
     widened = {k for k in reference if tactile[k].shape != reference[k].shape}
     assert widened and all(k.endswith(("film.1.weight",)) for k in widened), widened
