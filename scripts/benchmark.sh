@@ -4,7 +4,7 @@
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  DEMOS=50
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
-#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray
+#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
 # run and results names with it, e.g. results/benchmark/FruitPlace_operator_100) by the synthetic
 # operators through the teleop stack with haptics on (or the scripted experts), converted (successful ones only); both modalities trained
@@ -25,7 +25,10 @@
 # simulation). POST=0 stops after the seeds' reports. BACKEND=ray evaluates on a private local Ray
 # instance with 2 CPUs (a batch of one per episode: 1.33x the local backend's episodes/s on two
 # cores, the episodes of one local worker; README "Benchmarks"); reports made with the other
-# backend are made again. Every stage resumes where it stopped.
+# backend are made again. VARIANT names a recipe variant (with CONFIG): the same demonstrations, its
+# runs as runs/<task>_<source>_<variant>_<modality>_s<seed> and its results in
+# results/benchmark/<task>_<source>/<variant>/, beside the default recipe's. Every stage resumes
+# where it stopped.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
@@ -38,6 +41,7 @@ post="${POST:-1}"
 source_kind="${SOURCE:-operator}"
 backend=(--backend "${BACKEND:-local}")
 demos="${DEMOS:-50}"
+variant="${VARIANT:-}"
 suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 mkdir -p logs
 for task in ${tasks[@]}; do
@@ -54,22 +58,23 @@ for task in ${tasks[@]}; do
   default_config=configs/policy/cpu-small.yaml; case "$task" in CubeStack|FruitPlace) default_config=configs/policy/cpu-small-rgb.yaml;; esac
   config="${CONFIG:-$default_config}"
   blend=(--blend-steps "${BLEND_STEPS:-$default_blend}")
-  results="results/benchmark/${tag}"
+  results="results/benchmark/${tag}${variant:+/$variant}"
+  runs="runs/${tag}${variant:+_$variant}"
   .venv/bin/vihateleop-collect --task "$task" --episodes "$demos" --seed 0 --workers 2 "${collect_args[@]}" --out "$raw" > /dev/null
   [ -f "$data/meta/info.json" ] || .venv/bin/vihateleop-convert "$raw" "$data" --only-success > /dev/null
   vision=(); tactile=()
   for seed in "${seeds[@]}"; do
     for modality in vision visual_tactile; do
-      run="runs/${tag}_${modality}_s${seed}"
+      run="${runs}_${modality}_s${seed}"
       [ -f "$results/policies/${modality}_s${seed}/model.safetensors" ] && continue  # trained (and committable) already
       resume=""; [ -f "$run/checkpoints/last" ] && resume="--resume"
       .venv/bin/python train.py --dataset "$data" --modality "$modality" --config "$config" --out "$run" \
-        --epochs "$epochs" --seed "$seed" $resume > "logs/train_${tag}_${modality}_s${seed}.log" 2>&1 &
+        --epochs "$epochs" --seed "$seed" $resume > "logs/train_${tag}${variant:+_$variant}_${modality}_s${seed}.log" 2>&1 &
     done
     wait  # both modalities of a seed side by side, one core each
     for modality in vision visual_tactile; do
       policy="$results/policies/${modality}_s${seed}"
-      [ -f "$policy/model.safetensors" ] || .venv/bin/python -m vihateleop_policy.export "runs/${tag}_${modality}_s${seed}" "$policy" > /dev/null
+      [ -f "$policy/model.safetensors" ] || .venv/bin/python -m vihateleop_policy.export "${runs}_${modality}_s${seed}" "$policy" > /dev/null
       # each seed's reports as soon as it is trained: a policy and its report can be committed
       # before the next seed's training starts (the comparison below reuses them; evaluate.py
       # keeps a report made with these settings)
@@ -92,13 +97,13 @@ for task in ${tasks[@]}; do
   fi
   curve_seed=""  # the first seed whose training runs (with their intermediate checkpoints) are on this machine
   for seed in "${seeds[@]}"; do
-    if [ -d "runs/${tag}_vision_s${seed}/checkpoints" ] && [ -d "runs/${tag}_visual_tactile_s${seed}/checkpoints" ]; then
+    if [ -d "${runs}_vision_s${seed}/checkpoints" ] && [ -d "${runs}_visual_tactile_s${seed}/checkpoints" ]; then
       curve_seed="$seed"; break
     fi
   done
   if [ -n "$curve_seed" ]; then
     curves="$results/curves"; [ "$curve_seed" = "${seeds[0]}" ] || curves="$results/curves_s${curve_seed}"  # the first seed's stay
-    .venv/bin/vihateleop-curve "runs/${tag}_vision_s${curve_seed}" "runs/${tag}_visual_tactile_s${curve_seed}" \
+    .venv/bin/vihateleop-curve "${runs}_vision_s${curve_seed}" "${runs}_visual_tactile_s${curve_seed}" \
       --episodes 20 --seed 5000 --workers 2 --every 4 "${blend[@]}" --out "$curves"
   else
     echo "benchmark.sh: no curves for $tag (no seed's training runs, with their intermediate checkpoints, are on this machine)" >&2
