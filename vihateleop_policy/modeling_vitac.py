@@ -26,8 +26,8 @@ from vihateleop_policy.configuration_vitac import (
     ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
-    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder, PointEncoder, StateEncoder,
-    contact_features, fuse_points, pool_taxels,
+    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder,
+    PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels,
 )  # fmt: skip
 from vihateleop_policy.unet import ConditionalUnet1D
 
