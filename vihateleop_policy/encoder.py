@@ -105,6 +105,8 @@ def contact_features(
     object is tilted in the grasp, and with the offsets where its centre lies, away from the
     contact by the grasp's lever arm. Taxels must come in row-major pad grids (the sensor's order).
     """
+    if moments and offset_scale_mm is None:
+        raise ValueError("contact moments are scaled by offset_scale_mm: give it too")
     B = taxels.shape[0]
     P, H, W = grid
     pads = taxels.reshape(B, P, H * W, 4)
@@ -119,8 +121,6 @@ def contact_features(
     if offset_scale_mm is not None:
         features.append((centroid_m - centre) * (1000.0 / offset_scale_mm))
     if moments:
-        if offset_scale_mm is None:
-            raise ValueError("contact moments are scaled by offset_scale_mm: give it too")
         r = xyz - centroid_m.unsqueeze(-2)
         second = torch.einsum("bpn,bpni,bpnj->bpij", d, r, r) / (weight + prior_mm).unsqueeze(-1)
         upper = torch.triu_indices(3, 3, device=taxels.device)

@@ -144,7 +144,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
 def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[int, int, int]) -> dict[str, np.ndarray]:
     """Name -> (frames, features) on the held frames: the trained and the random-weight encoder's
     parts, the raw joint state and, where the dataset has taxels, the raw per-pad contact features."""
-    from vihateleop_policy.encoder import contact_features
+    from vihateleop_policy.encoder import CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, contact_features
 
     c = policy.config
     feature_sets: dict[str, np.ndarray] = {}
@@ -159,11 +159,11 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
     if TACTILE_POINTS in data.arrays:
         taxels = torch.from_numpy(data.arrays[TACTILE_POINTS][held])
         lo, hi = torch.tensor(c.workspace_min_m), torch.tensor(c.workspace_max_m)
-        feature_sets["raw/contact_features"] = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm).flatten(1).numpy()
-        feature_sets["raw/contact_features+offsets"] = contact_features(
-            taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM).flatten(1).numpy()  # fmt: skip
-        feature_sets["raw/contact_features+offsets+moments"] = contact_features(
-            taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM, moments=True).flatten(1).numpy()  # fmt: skip
+        full = contact_features(taxels, grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM, moments=True)
+        # each group is appended after the last, so the smaller sets are the first columns per pad
+        with_offsets = CONTACT_FEATURES + CONTACT_OFFSET_FEATURES
+        for name, width in (("", CONTACT_FEATURES), ("+offsets", with_offsets), ("+offsets+moments", full.shape[-1])):
+            feature_sets[f"raw/contact_features{name}"] = full[..., :width].flatten(1).numpy()
     return feature_sets
 
 
