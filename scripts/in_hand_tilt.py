@@ -30,7 +30,7 @@ import torch
 
 from vihateleop_policy.configuration_vitac import ENV_STATE, STATE, TACTILE_POINTS
 from vihateleop_policy.data import WindowDataset, WindowSpec
-from vihateleop_policy.encoder import contact_features
+from vihateleop_policy.encoder import CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, contact_features
 from vihateleop_policy.probe import PAD_HALF_LENGTH_MM, held_frames, privileged_layout, probe
 
 
@@ -67,7 +67,7 @@ def analyse(dataset: Path, max_frames: int = 4000, test_fraction: float = 0.2, s
     unit = torch.ones(3)
     features = contact_features(taxels, grid, -unit, unit, 1.0, offset_scale_mm=PAD_HALF_LENGTH_MM, moments=True).flatten(1)
     per_pad = features.reshape(len(held), grid[0], -1)
-    offsets = per_pad[..., :8].flatten(1).numpy()
+    offsets = per_pad[..., : CONTACT_FEATURES + CONTACT_OFFSET_FEATURES].flatten(1).numpy()  # the moments come last
     quat_products = (quat[:, :, None] * quat[:, None, :]).reshape(len(held), -1)
     sets = {
         "contact features + offsets": offsets,

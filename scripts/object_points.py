@@ -23,6 +23,7 @@ from vihateleop_envs.demos.dataset_check import PROVENANCE_FILE, dataset_provena
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD
 from vihateleop_policy.data import WindowDataset, WindowSpec
 from vihateleop_policy.probe import privileged_layout
+from vihateleop_policy.report import write_json
 
 
 def object_points(dataset: Path, points: list[int], every: int = 97, half_size_m: float = 0.03) -> dict:
@@ -35,16 +36,14 @@ def object_points(dataset: Path, points: list[int], every: int = 97, half_size_m
     if ENV_STATE not in info["features"]:
         raise SystemExit(f"{dataset} has no {ENV_STATE} (the objects' poses); collect it with the privileged state recorded")
     data = WindowDataset(dataset, WindowSpec(n_obs_steps=1, horizon=1, observation_keys=(POINT_CLOUD, ENV_STATE)))
-    cloud, env_state = data.arrays[POINT_CLOUD], data.arrays[ENV_STATE]
-    frames = np.arange(0, len(cloud), every)
+    frames = np.arange(0, len(data.arrays[POINT_CLOUD]), every)
+    cloud, env_state = data.arrays[POINT_CLOUD][frames], data.arrays[ENV_STATE][frames]
     bodies = list(task_class(task).privileged_bodies)
+    centres = np.stack([env_state[:, privileged_layout(task, body)[0]] for body in bodies], axis=1)  # (frames, bodies, 3)
     result = {"dataset": str(dataset), "task": task, "frames": len(frames), "half_size_mm": 1000 * half_size_m, "points": {}}
     for n in points:
-        counts = np.zeros((len(frames), len(bodies)), dtype=int)
-        for j, body in enumerate(bodies):
-            centre = env_state[frames][:, privileged_layout(task, body)[0]]
-            inside = np.abs(cloud[frames, :n] - centre[:, None, :]).max(axis=-1) < half_size_m
-            counts[:, j] = inside.sum(axis=1)
+        inside = np.abs(cloud[:, None, :n] - centres[:, :, None]).max(axis=-1) < half_size_m  # (frames, bodies, n)
+        counts = inside.sum(axis=-1)
         result["points"][n] = {body: {"median": float(np.median(counts[:, j])), "frames_with_none": float((counts[:, j] == 0).mean())}
                                for j, body in enumerate(bodies)}  # fmt: skip
     return result
@@ -62,7 +61,7 @@ def main() -> None:
     for n, per_body in result["points"].items():
         print(f"first {n} points: " + ", ".join(f"{b} {v['median']:g} (none in {100 * v['frames_with_none']:.0f}%)" for b, v in per_body.items()))
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        write_json(args.json, result)
 
 
 if __name__ == "__main__":
