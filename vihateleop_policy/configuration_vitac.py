@@ -79,6 +79,14 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         scene_context: also condition on the episode's first point cloud (`SCENE_CLOUD`, through
             the same point encoder): the scene as it was before the hand moved in, so static
             targets (a hole, a basket) stay in view when the hand and the object cover them.
+        hand_frame_points: also give every point of the encoded clouds (the current one, the
+            scene context and fused taxels) its offset from the hand, p - h, over
+            `hand_frame_scale_m`, where h is the mean of the current step's taxel positions (the
+            pads' kinematic positions; their deformation is not read, so a vision policy reads
+            only kinematics from them). The base-frame coordinates stay: the offsets only make the
+            target's position relative to the hand (the hole under the tube) explicit in the
+            points instead of a difference of two absolute positions the encoder must learn.
+        hand_frame_scale_m: the offsets' scale (0.1 m puts what lies within 10 cm of the hand in [-1, 1]).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -124,6 +132,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
     point_colour: bool = False
     scene_context: bool = False
+    hand_frame_points: bool = False
+    hand_frame_scale_m: float = 0.1
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -211,6 +221,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("contact_moments are scaled by contact_offset_scale_mm: set it too (12.0, half a pad's length)")
         if not 0.0 <= self.touch_dropout <= 1.0:
             raise ValueError(f"touch_dropout is a probability in [0, 1], got {self.touch_dropout}")
+        if self.hand_frame_scale_m <= 0:
+            raise ValueError(f"hand_frame_scale_m must be > 0, got {self.hand_frame_scale_m}")
         if self.deformation_full_scale_mm <= 0:
             raise ValueError(f"deformation_full_scale_mm must be > 0, got {self.deformation_full_scale_mm}")
 
@@ -237,8 +249,13 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return (POINT_CLOUD, POINT_RGB) if self.point_colour else (POINT_CLOUD,)
 
     @property
+    def reads_taxels(self) -> bool:
+        """Whether the network reads `TACTILE_POINTS`: for touch, or only for the pads' positions (`hand_frame_points`)."""
+        return self.uses_tactile or self.hand_frame_points
+
+    @property
     def required_inputs(self) -> tuple[str, ...]:
-        inputs = (STATE, *self.cloud_keys) + ((TACTILE_POINTS,) if self.uses_tactile else ())
+        inputs = (STATE, *self.cloud_keys) + ((TACTILE_POINTS,) if self.reads_taxels else ())
         return inputs + ((ENV_STATE,) if self.privileged_state else ())
 
     def validate_features(self) -> None:
@@ -252,7 +269,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         if self.point_colour and self.input_features[POINT_RGB].shape != self.input_features[POINT_CLOUD].shape:
             raise ValueError(f"{POINT_RGB} must be shaped like {POINT_CLOUD} {self.input_features[POINT_CLOUD].shape}, "
                              f"got {self.input_features[POINT_RGB].shape}")  # fmt: skip
-        if self.uses_tactile and self.input_features[TACTILE_POINTS].shape[-1] != 4:
+        if self.reads_taxels and self.input_features[TACTILE_POINTS].shape[-1] != 4:
             raise ValueError(f"{TACTILE_POINTS} must be (M, 4), got {self.input_features[TACTILE_POINTS].shape}")
         if self.uses_tactile and self.tactile_grid is not None:
             P, H, W = self.tactile_grid
@@ -288,12 +305,14 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
 
 def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False,
-                    point_colour: bool = False) -> tuple[dict, dict]:  # fmt: skip
+                    point_colour: bool = False, hand_frame_points: bool = False) -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
-    (with the cloud's colours, and the ground-truth environment state for the privileged diagnostic)."""
+    (with the cloud's colours, the taxels' positions for `hand_frame_points`, and the ground-truth
+    environment state for the privileged diagnostic)."""
     from lerobot.configs.types import PolicyFeature
 
-    wanted = ([STATE, POINT_CLOUD] + ([POINT_RGB] if point_colour else []) + ([TACTILE_POINTS] if modality == "visual_tactile" else [])
+    taxels = modality == "visual_tactile" or hand_frame_points
+    wanted = ([STATE, POINT_CLOUD] + ([POINT_RGB] if point_colour else []) + ([TACTILE_POINTS] if taxels else [])
               + ([ENV_STATE] if privileged_state else []))  # fmt: skip
     missing = [k for k in wanted + [ACTION] if k not in dataset_features]
     if missing:

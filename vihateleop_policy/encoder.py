@@ -12,6 +12,8 @@ POINT_FEATURES = 6
 """Per fused point: x, y, z (normalised), one-hot visual, one-hot tactile, deformation (normalised)."""
 COLOUR_FEATURES = 3
 """Per fused point with colours: r, g, b (0-1; 0 for taxels), after the `POINT_FEATURES`."""
+HAND_FRAME_FEATURES = 3
+"""Per point with `hand_frame_points`: its offset from the hand over the scale, after the others."""
 
 
 def fuse_points(
@@ -46,6 +48,12 @@ def fuse_points(
     if visual_rgb is not None:
         tactile.append(tactile_xyzd.new_zeros(B, M, COLOUR_FEATURES))
     return torch.cat([visual, torch.cat(tactile, dim=-1)], dim=1)
+
+
+def hand_centre(taxels: Tensor) -> Tensor:
+    """(B, M, 4) taxels -> (B, 3): the mean of their positions (base frame, m), the centre of the
+    pads, which sits between the fingertips; deformation is not read."""
+    return taxels[..., :3].mean(dim=1)
 
 
 def pool_taxels(taxels: Tensor, grid: tuple[int, int, int], k: int) -> Tensor:

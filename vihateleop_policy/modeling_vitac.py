@@ -26,8 +26,8 @@ from vihateleop_policy.configuration_vitac import (
     ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
-    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, POINT_FEATURES, ContactEncoder,
-    PointEncoder, StateEncoder, contact_features, fuse_points, pool_taxels,
+    COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, HAND_FRAME_FEATURES, POINT_FEATURES,
+    ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, hand_centre, pool_taxels,
 )  # fmt: skip
 from vihateleop_policy.unet import ConditionalUnet1D
 
@@ -40,7 +40,7 @@ class ViTacDiffusionModel(nn.Module):
         if config.privileged_state:
             state_dim += config.input_features[ENV_STATE].shape[0]
         self.action_dim = config.output_features[ACTION].shape[0]
-        point_dim = POINT_FEATURES + (COLOUR_FEATURES if config.point_colour else 0)
+        point_dim = POINT_FEATURES + (COLOUR_FEATURES if config.point_colour else 0) + (HAND_FRAME_FEATURES if config.hand_frame_points else 0)
         self.point_encoder = PointEncoder(config.point_encoder_dims, config.point_feature_dim, point_dim)
         self.state_encoder = StateEncoder(state_dim, config.state_feature_dim)
         step_dim = config.point_feature_dim + config.state_feature_dim
@@ -99,17 +99,29 @@ class ViTacDiffusionModel(nn.Module):
         encoded = self.contact_encoder(contacts)
         return torch.cat([encoded, contacts.flatten(1)], dim=-1) if c.contact_passthrough else encoded
 
+    def point_set(self, cloud: Tensor, rgb: Tensor | None, fused: Tensor | None, hand: Tensor | None) -> Tensor:
+        """The point encoder's input for one cloud: (B, N, 3) base-frame points, their colours
+        (B, N, 3) or None, the (pooled) taxels to fuse (B, M, 4) or None -> (B, N [+ M], D)
+        (`encoder.fuse_points`); with `hand_frame_points` each point's offset from the hand
+        (B, 3) appended, (p - hand) / hand_frame_scale_m."""
+        points = fuse_points(cloud, fused, self.workspace_min, self.workspace_max, self.config.deformation_full_scale_mm, rgb)
+        if not self.config.hand_frame_points:
+            return points
+        xyz = cloud if fused is None else torch.cat([cloud, fused[..., :3]], dim=1)
+        return torch.cat([points, (xyz - hand[:, None]) / self.config.hand_frame_scale_m], dim=-1)
+
     def encode(self, batch: dict[str, Tensor]) -> Tensor:
         """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""
         c = self.config
         cloud = batch[POINT_CLOUD][:, :, : c.num_visual_points]
         rgb = batch[POINT_RGB][:, :, : c.num_visual_points].flatten(0, 1) if c.point_colour else None
         B, T = cloud.shape[:2]
-        taxels = batch[TACTILE_POINTS].flatten(0, 1) if c.uses_tactile else None
+        taxels = batch[TACTILE_POINTS].flatten(0, 1) if c.reads_taxels else None
+        hand = hand_centre(taxels) if c.hand_frame_points else None
         fused = None
         if c.uses_tactile_cloud:
             fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
-        points = fuse_points(cloud.flatten(0, 1), fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, rgb)
+        points = self.point_set(cloud.flatten(0, 1), rgb, fused, hand)
         state = batch[STATE].flatten(0, 1)
         if c.privileged_state:
             state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
@@ -119,8 +131,8 @@ class ViTacDiffusionModel(nn.Module):
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
             scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None
-            scene = fuse_points(batch[SCENE_CLOUD][:, : c.num_visual_points], None, self.workspace_min, self.workspace_max,
-                                c.deformation_full_scale_mm, scene_rgb)  # fmt: skip
+            scene_hand = hand.reshape(B, T, 3)[:, -1] if hand is not None else None  # the scene seen from the hand's current place
+            scene = self.point_set(batch[SCENE_CLOUD][:, : c.num_visual_points], scene_rgb, None, scene_hand)
             features = torch.cat([features, self.point_encoder(scene)], dim=-1)
         return features
 

@@ -121,7 +121,7 @@ def probe(features: np.ndarray, target: np.ndarray, episode: np.ndarray, test: n
 @torch.no_grad()
 def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
     """The observation encoder's parts for a batch of windows (each (B, D), last observation step)."""
-    from vihateleop_policy.encoder import fuse_points, pool_taxels
+    from vihateleop_policy.encoder import hand_centre, pool_taxels
 
     model, c = policy.model, policy.config
     batch = preprocessor(batch)
@@ -131,8 +131,8 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
     if c.uses_tactile_cloud:
         fused = pool_taxels(taxels, c.tactile_grid, c.tactile_pool) if c.tactile_pool > 1 else taxels
     rgb = last[POINT_RGB][:, : c.num_visual_points] if c.point_colour else None
-    points = fuse_points(last[POINT_CLOUD][:, : c.num_visual_points], fused, model.workspace_min, model.workspace_max,
-                         c.deformation_full_scale_mm, rgb)  # fmt: skip
+    hand = hand_centre(taxels) if c.hand_frame_points else None
+    points = model.point_set(last[POINT_CLOUD][:, : c.num_visual_points], rgb, fused, hand)
     state = last[STATE] if not c.privileged_state else torch.cat([last[STATE], last[ENV_STATE]], dim=-1)
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
            "condition": model.encode(batch)}  # fmt: skip

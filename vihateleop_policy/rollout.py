@@ -121,7 +121,7 @@ class PolicyRunner:
         if not 0 <= c.chunk_blend_steps <= c.max_chunk_blend_steps:
             raise ValueError(f"blend_steps must lie in [0, {c.max_chunk_blend_steps}] for this policy with {c.n_action_steps} "
                              f"actions per chunk, got {c.chunk_blend_steps}")  # fmt: skip
-        if settings.touch_off and "observation.tactile_points" not in self.policy.observation_keys:
+        if settings.touch_off and not c.uses_tactile:
             raise ValueError(f"touch_off ablates a visual-tactile policy's touch; {self.checkpoint} is {c.modality} (it has none)")
         c.device = device
         self.policy.to(device)

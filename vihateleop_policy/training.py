@@ -174,7 +174,7 @@ class Trainer:
         overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")),
-                                              bool(overrides.get("point_colour")))  # fmt: skip
+                                              bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg

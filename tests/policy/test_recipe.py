@@ -294,3 +294,51 @@ def test_bf16_autocast_trains(tiny_dataset, tmp_path):
     trainer.run(progress=False)
     assert trainer.history[-1]["loss"] < trainer.history[0]["loss"]
     assert all(p.dtype == torch.float32 for p in trainer.policy.parameters())
+
+
+def test_hand_frame_points_are_offsets_from_the_pads_centre_and_a_vision_policy_reads_no_touch():
+    from vihateleop_policy.configuration_vitac import SCENE_CLOUD
+    from vihateleop_policy.modeling_vitac import ViTacDiffusionModel
+
+    plain = _config("vision", "contact")
+    hand_frame = _config("visual_tactile", "contact")  # its inputs hold the taxels
+    hand_frame.modality, hand_frame.hand_frame_points, hand_frame.scene_context, hand_frame.n_obs_steps = "vision", True, True, 1
+    assert TACTILE_POINTS in hand_frame.required_inputs and TACTILE_POINTS not in plain.required_inputs
+    torch.manual_seed(0)
+    model = ViTacDiffusionModel(hand_frame)
+    reference = ViTacDiffusionModel(dataclasses.replace(plain, scene_context=True, n_obs_steps=1)).state_dict()
+    widened = {k for k, v in model.state_dict().items() if v.shape != reference[k].shape}
+    assert model.state_dict().keys() == reference.keys() and widened == {"point_encoder.mlp.0.weight"}, widened
+    assert model.state_dict()["point_encoder.mlp.0.weight"].shape[1] == reference["point_encoder.mlp.0.weight"].shape[1] + 3
+
+    centre = torch.tensor([0.5, 0.05, 0.1])
+    taxels = torch.cat([centre + torch.tensor([[dx, dy, 0.0] for dx in (-0.01, 0.01) for dy in (-0.01, 0.01)] * 3),
+                        torch.rand(12, 1)], dim=-1)[None]  # fmt: skip  # 12 taxels about `centre`
+    cloud = torch.stack([centre + torch.tensor([0.1, 0.0, 0.0]), centre + torch.tensor([0.0, -0.05, 0.2])])[None]
+    points = model.point_set(cloud, None, None, centre[None])
+    torch.testing.assert_close(points[0, :, -3:], torch.tensor([[1.0, 0.0, 0.0], [0.0, -0.5, 2.0]]))
+    torch.testing.assert_close(points[..., :-3], ViTacDiffusionModel(plain).point_set(cloud, None, None, None))
+
+    batch = {STATE: torch.rand(1, 1, 4), POINT_CLOUD: torch.rand(1, 1, 24, 3) * 0.3 + 0.4, TACTILE_POINTS: taxels[:, None]}
+    batch[SCENE_CLOUD] = batch[POINT_CLOUD][:, 0]
+    pressed = {**batch, TACTILE_POINTS: batch[TACTILE_POINTS] + torch.tensor([0.0, 0.0, 0.0, 1.5])}
+    moved = {**batch, TACTILE_POINTS: batch[TACTILE_POINTS] + torch.tensor([0.02, 0.0, 0.0, 0.0])}
+    with torch.no_grad():
+        features = [model.encode(b) for b in (batch, pressed, moved)]
+    torch.testing.assert_close(features[0], features[1], rtol=0, atol=0)  # deformation is never read
+    assert (features[0] - features[2]).abs().max() > 1e-4  # the hand's place is
+    with pytest.raises(ValueError, match="hand_frame_scale_m"):
+        dataclasses.replace(hand_frame, hand_frame_scale_m=0.0)
+
+
+def test_a_vision_policy_with_hand_frame_points_trains_and_acts(tiny_dataset, tmp_path):
+    train = TrainConfig(steps=200, batch_size=16, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=200, log_every=50)
+    trainer = Trainer(tiny_dataset, tmp_path / "run", "vision", TINY_POLICY | {"hand_frame_points": True}, train, "cpu")
+    assert TACTILE_POINTS in trainer.policy_cfg.input_features
+    trainer.run(progress=False)
+    assert trainer.history[-1]["loss"] < 0.5 * trainer.history[0]["loss"]
+    frame = list(tiny_frames(0))[8]
+    policy = trainer.ema
+    policy.reset()
+    action = policy.select_action(trainer.preprocessor({k: torch.from_numpy(frame[k])[None] for k in (STATE, POINT_CLOUD, TACTILE_POINTS)}))
+    assert action.shape == (1, 4) and torch.isfinite(action).all()
