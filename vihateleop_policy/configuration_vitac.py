@@ -86,7 +86,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             only kinematics from them). The base-frame coordinates stay: the offsets only make the
             target's position relative to the hand (the hole under the tube) explicit in the
             points instead of a difference of two absolute positions the encoder must learn.
-        hand_frame_scale_m: the offsets' scale (0.1 m puts what lies within 10 cm of the hand in [-1, 1]).
+        hand_frame_scale_m, hand_frame_mapping: how an offset d becomes features: "linear",
+            d / scale (unbounded: points 40 cm from the hand give 4 beside the [-1, 1] of the
+            other features, and dominate the point MLP's first LayerNorm), or "tanh",
+            tanh(d / scale) (linear within about a scale of the hand, saturating beyond).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -134,6 +137,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     scene_context: bool = False
     hand_frame_points: bool = False
     hand_frame_scale_m: float = 0.1
+    hand_frame_mapping: str = "linear"
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -221,6 +225,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("contact_moments are scaled by contact_offset_scale_mm: set it too (12.0, half a pad's length)")
         if not 0.0 <= self.touch_dropout <= 1.0:
             raise ValueError(f"touch_dropout is a probability in [0, 1], got {self.touch_dropout}")
+        if self.hand_frame_mapping not in ("linear", "tanh"):
+            raise ValueError(f"hand_frame_mapping must be 'linear' or 'tanh', got {self.hand_frame_mapping!r}")
         if self.hand_frame_scale_m <= 0:
             raise ValueError(f"hand_frame_scale_m must be > 0, got {self.hand_frame_scale_m}")
         if self.deformation_full_scale_mm <= 0:

@@ -103,12 +103,14 @@ class ViTacDiffusionModel(nn.Module):
         """The point encoder's input for one cloud: (B, N, 3) base-frame points, their colours
         (B, N, 3) or None, the (pooled) taxels to fuse (B, M, 4) or None -> (B, N [+ M], D)
         (`encoder.fuse_points`); with `hand_frame_points` each point's offset from the hand
-        (B, 3) appended, (p - hand) / hand_frame_scale_m."""
-        points = fuse_points(cloud, fused, self.workspace_min, self.workspace_max, self.config.deformation_full_scale_mm, rgb)
-        if not self.config.hand_frame_points:
+        (B, 3) appended, (p - hand) / hand_frame_scale_m or its tanh (`hand_frame_mapping`)."""
+        c = self.config
+        points = fuse_points(cloud, fused, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm, rgb)
+        if not c.hand_frame_points:
             return points
         xyz = cloud if fused is None else torch.cat([cloud, fused[..., :3]], dim=1)
-        return torch.cat([points, (xyz - hand[:, None]) / self.config.hand_frame_scale_m], dim=-1)
+        offsets = (xyz - hand[:, None]) / c.hand_frame_scale_m
+        return torch.cat([points, torch.tanh(offsets) if c.hand_frame_mapping == "tanh" else offsets], dim=-1)
 
     def encode(self, batch: dict[str, Tensor]) -> Tensor:
         """Observation features (B, n_obs_steps * (point_feature_dim + state_feature_dim [+ contact_feature_dim]))."""

@@ -318,6 +318,8 @@ def test_hand_frame_points_are_offsets_from_the_pads_centre_and_a_vision_policy_
     points = model.point_set(cloud, None, None, centre[None])
     torch.testing.assert_close(points[0, :, -3:], torch.tensor([[1.0, 0.0, 0.0], [0.0, -0.5, 2.0]]))
     torch.testing.assert_close(points[..., :-3], ViTacDiffusionModel(plain).point_set(cloud, None, None, None))
+    bounded = ViTacDiffusionModel(dataclasses.replace(hand_frame, hand_frame_mapping="tanh")).point_set(cloud, None, None, centre[None])
+    torch.testing.assert_close(bounded[0, :, -3:], torch.tanh(torch.tensor([[1.0, 0.0, 0.0], [0.0, -0.5, 2.0]])))
 
     batch = {STATE: torch.rand(1, 1, 4), POINT_CLOUD: torch.rand(1, 1, 24, 3) * 0.3 + 0.4, TACTILE_POINTS: taxels[:, None]}
     batch[SCENE_CLOUD] = batch[POINT_CLOUD][:, 0]
@@ -329,6 +331,8 @@ def test_hand_frame_points_are_offsets_from_the_pads_centre_and_a_vision_policy_
     assert (features[0] - features[2]).abs().max() > 1e-4  # the hand's place is
     with pytest.raises(ValueError, match="hand_frame_scale_m"):
         dataclasses.replace(hand_frame, hand_frame_scale_m=0.0)
+    with pytest.raises(ValueError, match="hand_frame_mapping"):
+        dataclasses.replace(hand_frame, hand_frame_mapping="log")
 
 
 def test_a_vision_policy_with_hand_frame_points_trains_and_acts(tiny_dataset, tmp_path):

@@ -13,6 +13,7 @@ policy:
   scene_context: true
   hand_frame_points: true
   hand_frame_scale_m: 0.1
+  hand_frame_mapping: linear
   tactile_encoding: contact
   tactile_pool: 4
   point_encoder_dims: [32, 64, 128]
