@@ -86,6 +86,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             only kinematics from them). The base-frame coordinates stay: the offsets only make the
             target's position relative to the hand (the hole under the tube) explicit in the
             points instead of a difference of two absolute positions the encoder must learn.
+            Measured on PegInHole at 4,000 steps, the policy carried the tube to the hole worse
+            with them (results/recipe/README.md); not a benchmark setting.
         hand_frame_scale_m, hand_frame_mapping: how an offset d becomes features: "linear",
             d / scale (unbounded: points 40 cm from the hand give 4 beside the [-1, 1] of the
             other features, and dominate the point MLP's first LayerNorm), or "tanh",
