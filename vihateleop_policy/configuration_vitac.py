@@ -8,6 +8,8 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 
+from vihateleop_policy.action_space import ACTION_SPACES, FLANGE_ACTION_DIM, FLANGE_STATE_DIM, JOINTS
+
 POINT_CLOUD = "observation.point_cloud"
 POINT_RGB = "observation.point_cloud_rgb"
 TACTILE_POINTS = "observation.tactile_points"
@@ -92,6 +94,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             d / scale (unbounded: points 40 cm from the hand give 4 beside the [-1, 1] of the
             other features, and dominate the point MLP's first LayerNorm), or "tanh",
             tanh(d / scale) (linear within about a scale of the hand, saturating beyond).
+        action_space: "joints" (the environments' FR3 + LEAP joint targets, rad) or "flange" (the
+            arm's flange pose in its base frame as position and the rotation's first two columns,
+            then the hand's joint targets; the state becomes the flange pose, hand joints and arm
+            joints), decoded at rollout by the teleoperation's own IK with hold-last-valid and
+            rate limit (`action_space.py`). Single-arm tasks only.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -140,6 +147,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     hand_frame_points: bool = False
     hand_frame_scale_m: float = 0.1
     hand_frame_mapping: str = "linear"
+    action_space: str = "joints"
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -189,6 +197,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError(f"modality must be one of {MODALITIES}, got {self.modality!r}")
         if self.tactile_encoding not in TACTILE_ENCODINGS:
             raise ValueError(f"tactile_encoding must be one of {TACTILE_ENCODINGS}, got {self.tactile_encoding!r}")
+        if self.action_space not in ACTION_SPACES:
+            raise ValueError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
         if self.min_max_floor < 0:
             raise ValueError(f"min_max_floor must be >= 0, got {self.min_max_floor}")
         if self.prediction_type not in ("epsilon", "sample"):
@@ -312,11 +322,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
 
 
-def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False,
-                    point_colour: bool = False, hand_frame_points: bool = False) -> tuple[dict, dict]:  # fmt: skip
+def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False, point_colour: bool = False,
+                    hand_frame_points: bool = False, action_space: str = "joints") -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
-    (with the cloud's colours, the taxels' positions for `hand_frame_points`, and the ground-truth
-    environment state for the privileged diagnostic)."""
+    (with the cloud's colours, the taxels' positions for `hand_frame_points`, the ground-truth
+    environment state for the privileged diagnostic, and the state and action of `action_space`)."""
     from lerobot.configs.types import PolicyFeature
 
     taxels = modality == "visual_tactile" or hand_frame_points
@@ -331,4 +341,10 @@ def policy_features(dataset_features: dict, modality: str, privileged_state: boo
              TACTILE_POINTS: FeatureType.ENV}  # fmt: skip
     inputs = {k: PolicyFeature(type=kinds[k], shape=tuple(dataset_features[k]["shape"])) for k in wanted}
     outputs = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=tuple(dataset_features[ACTION]["shape"]))}
+    if action_space == "flange":
+        if outputs[ACTION].shape != (JOINTS,):
+            raise KeyError(f"the flange action space is for one FR3 + LEAP arm-hand ({JOINTS} joint targets); "
+                           f"this dataset's actions are {outputs[ACTION].shape}")  # fmt: skip
+        inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(FLANGE_STATE_DIM,))
+        outputs[ACTION] = PolicyFeature(type=FeatureType.ACTION, shape=(FLANGE_ACTION_DIM,))
     return inputs, outputs

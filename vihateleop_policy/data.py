@@ -127,6 +127,14 @@ class WindowDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.arrays["index"])
 
+    def transform_column(self, key: str, fn) -> None:
+        """Replace a column by `fn(column)` (N, ...) -> (N, ...), one row per frame: the policy's
+        own terms for a recorded quantity (the flange pose of the recorded joints, say)."""
+        column = fn(self.arrays[key])
+        if len(column) != len(self.arrays[key]):
+            raise ValueError(f"transforming {key} gave {len(column)} rows for {len(self.arrays[key])} frames")
+        self.arrays[key] = np.ascontiguousarray(column)
+
     def batch(self, indices: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
         """Windows for many frames: each windowed key (B, T, ...), `<key>_is_pad` (B, T)."""
         idx = np.asarray(indices, dtype=np.int64)

@@ -195,6 +195,10 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     keys = tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS) if k in recorded)
     data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
                                              episode_start_keys=c.cloud_keys if c.scene_context else ()))  # fmt: skip
+    if c.action_space == "flange":
+        from vihateleop_policy.action_space import FlangeKinematics
+
+        data.transform_column(STATE, FlangeKinematics().state)
     episode = data.arrays["episode_index"]
     where, goal = privileged_layout(config["task"], body)
     env_state = data.arrays[ENV_STATE]

@@ -131,6 +131,11 @@ class PolicyRunner:
         if freeze:
             self.policy.model.freeze_for_inference(batch_size)
         self.keys = {env_key: key for env_key, key in ENV_TO_POLICY.items() if key in self.policy.observation_keys}
+        self.flange = None
+        if c.action_space == "flange":
+            from vihateleop_policy.action_space import FlangeActionDecoder
+
+            self.flange = FlangeActionDecoder(batch_size)
 
     @property
     def modality(self) -> str:
@@ -140,11 +145,16 @@ class PolicyRunner:
         """New episodes: clear the queues; one noise stream per env, seeded by its episode's seed,
         so an episode's sampling noise does not depend on which other episodes share its batch."""
         self.policy.reset()
+        if self.flange is not None:
+            self.flange.reset()
         self._generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """Batched env observations (W, ...) -> joint targets (W, A) float32."""
+        """Batched env observations (W, ...) -> joint targets (W, A) float32 (a flange-space policy's
+        actions through its `FlangeActionDecoder`)."""
         batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
+        if self.flange is not None:
+            batch["observation.state"] = torch.as_tensor(self.flange.kinematics.state(observation["agent_pos"]), dtype=torch.float32)
         if self.settings.touch_off:  # a copy: as_tensor shares the env's observation arrays
             taxels = batch["observation.tactile_points"].clone()
             taxels[..., 3] = 0.0
@@ -154,8 +164,10 @@ class PolicyRunner:
             shape = (self.policy.config.horizon, self.policy.config.output_features["action"].shape[0])
             noise = torch.stack([torch.randn(shape, generator=g) for g in self._generators])
         with torch.no_grad():
-            action = self.post(self.policy.select_action(self.pre(batch), noise=noise))
-        return action.cpu().numpy().astype(np.float32)
+            action = self.post(self.policy.select_action(self.pre(batch), noise=noise)).cpu().numpy()
+        if self.flange is not None:
+            action = self.flange.decode(action, observation["agent_pos"])
+        return action.astype(np.float32)
 
 
 def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:

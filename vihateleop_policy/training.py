@@ -43,8 +43,9 @@ import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
+from vihateleop_policy.action_space import FlangeKinematics
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
-from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -174,7 +175,8 @@ class Trainer:
         overrides = dataset_settings(meta, provenance) | dict(policy_overrides or {})
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")),
-                                              bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")))  # fmt: skip
+                                              bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")),
+                                              overrides.get("action_space", "joints"))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg
@@ -204,6 +206,12 @@ class Trainer:
             except ValueError as exc:
                 raise TrainingError(f"train.{exc}") from exc
         self.dataset = WindowDataset(dataset_root, spec, action_lowpass_hz=self.train_cfg.action_lowpass_hz)
+        recomputed = ()
+        if self.policy_cfg.action_space == "flange":
+            kinematics = FlangeKinematics()
+            self.dataset.transform_column(STATE, kinematics.state)
+            self.dataset.transform_column(ACTION, kinematics.actions)
+            recomputed = (STATE, ACTION)
         try:
             self.train_frames, self.holdout = holdout_frames(self.dataset.arrays["episode_index"], self.train_cfg.holdout_episodes)
         except ValueError as exc:
@@ -213,6 +221,9 @@ class Trainer:
             self.train_cfg = replace(self.train_cfg, steps=steps)
         normalised = tuple(k for k in (STATE, ENV_STATE, "action") if k in inputs or k == "action")
         stats = {k: {s: torch.as_tensor(np.asarray(v), dtype=torch.float32) for s, v in meta.stats[k].items()} for k in normalised}
+        for k in recomputed:  # columns in the policy's own terms: their statistics from the columns themselves
+            column = self.dataset.arrays[k].astype(np.float64)
+            stats[k] = {s: torch.as_tensor(getattr(column, s)(axis=0), dtype=torch.float32) for s in ("min", "max", "mean", "std")}
         stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
 

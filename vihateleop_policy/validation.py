@@ -2,8 +2,8 @@
 
 For held-out frames t, the policy samples an action chunk from the observations the demonstrator
 had, and the executed part of it (the `n_action_steps` targets from t on) is compared with what the
-demonstrator sent next. Reported per arm and hand joint group as the mean absolute error in mrad,
-over the targets that lie inside their episode. A low error is necessary for closed-loop success,
+demonstrator sent next. Reported per arm and hand joint group as the mean absolute error in mrad
+(for flange actions the flange position's in mm), over the targets that lie inside their episode. A low error is necessary for closed-loop success,
 not sufficient (compounding errors and the states a policy visits on its own are not measured).
 
 Holding still (predicting the current joint positions for every target) is the baseline printed
@@ -17,21 +17,26 @@ from typing import Any
 import numpy as np
 import torch
 
+from vihateleop_policy.action_space import POSE_DIM
 from vihateleop_policy.configuration_vitac import ACTION, STATE
 
 ARM_JOINTS = 7
 JOINTS_PER_ARM = 23
 
 
-def joint_groups(action_dim: int) -> dict[str, np.ndarray]:
-    """Column indices of the arm and hand joints (right arm first, 23 per arm); actions of another
-    size (not an FR3 + LEAP robot) form one group, "joints"."""
+def error_groups(action_dim: int, action_space: str = "joints") -> dict[str, tuple[np.ndarray, str]]:
+    """Column indices of each reported group of the action and its unit: the arm and hand joints
+    (right arm first, 23 per arm; mrad), or for flange actions the flange position (mm) and the
+    hand joints (mrad; the rotation's columns are not reported). Joint actions of another size
+    (not an FR3 + LEAP robot) form one group, "joints"."""
+    if action_space == "flange":
+        return {"flange": (np.arange(3), "mm"), "hand": (np.arange(POSE_DIM, action_dim), "mrad")}
     if action_dim % JOINTS_PER_ARM:
-        return {"joints": np.arange(action_dim)}
+        return {"joints": (np.arange(action_dim), "mrad")}
     arms = action_dim // JOINTS_PER_ARM
     arm = np.concatenate([np.arange(a * JOINTS_PER_ARM, a * JOINTS_PER_ARM + ARM_JOINTS) for a in range(arms)])
     hand = np.setdiff1d(np.arange(action_dim), arm)
-    return {"arm": arm, "hand": hand}
+    return {"arm": (arm, "mrad"), "hand": (hand, "mrad")}
 
 
 def holdout_frames(episode_index: np.ndarray, episodes: int, every: int = 10) -> tuple[np.ndarray, np.ndarray]:
@@ -46,7 +51,7 @@ def holdout_frames(episode_index: np.ndarray, episodes: int, every: int = 10) ->
 
 @torch.no_grad()
 def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.Tensor], seed: int = 0) -> dict[str, Any]:
-    """Mean absolute error (mrad) per joint group of the executed chunk, and of holding still.
+    """Mean absolute error per group (`error_groups`: mrad, mm) of the executed chunk, and of holding still.
 
     `batch` holds raw (unnormalised) windows as `WindowDataset.batch` returns them; the sampling
     noise comes from a generator seeded with `seed`, so the figure is reproducible.
@@ -61,9 +66,9 @@ def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.
     valid = ~batch[f"{ACTION}_is_pad"][:, start : start + config.n_action_steps].numpy()
     current = batch[STATE][:, -1:].numpy()
     out: dict[str, Any] = {"frames": int(len(wanted))}
-    for name, columns in joint_groups(wanted.shape[-1]).items():
+    for name, (columns, unit) in error_groups(wanted.shape[-1], config.action_space).items():
         err = np.abs(chunk.cpu().numpy()[..., columns] - wanted[..., columns])[valid]
         still = np.abs(np.broadcast_to(current[..., columns], wanted[..., columns].shape) - wanted[..., columns])[valid]
-        out[f"{name}_mrad"] = float(err.mean() * 1e3)
-        out[f"{name}_hold_still_mrad"] = float(still.mean() * 1e3)
+        out[f"{name}_{unit}"] = float(err.mean() * 1e3)
+        out[f"{name}_hold_still_{unit}"] = float(still.mean() * 1e3)
     return out

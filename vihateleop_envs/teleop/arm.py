@@ -228,6 +228,13 @@ class ArmTeleop:
         if T_tracker_wrist is None or not self.engaged:
             return ArmCommand(self._q_cmd.copy(), None)
         target, clamped = self.target_pose(T_tracker_wrist)
+        return self.reach(target, clamped)
+
+    def reach(self, target: Pose, clamped: bool = False) -> ArmCommand:
+        """The next arm command towards a flange target (base frame): IK warm-started from the last
+        command, the last valid command held where it fails, the step rate-limited (module
+        docstring). `clamped` says whether `target` was already moved into the workspace box, for
+        the command's record. A policy that acts in flange poses goes through here, as the operator does."""
         c = self.config
         q_init = np.concatenate([self._q_cmd, np.zeros(16)])
         result = solve_arm_ik(

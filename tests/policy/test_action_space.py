@@ -1,0 +1,105 @@
+"""The flange action space: forward kinematics of recorded joints, decoding through the teleoperation's
+IK, a policy trained and rolled out in it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.convert import convert
+from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FLANGE_STATE_DIM, FlangeActionDecoder, FlangeKinematics, rotation_from_6d
+from vihateleop_policy.configuration_vitac import ACTION, STATE
+from vihateleop_policy.rollout import PolicyRunner, run_episodes
+from vihateleop_policy.training import Trainer, TrainConfig
+
+TINY = dict(point_encoder_dims=(16,), point_feature_dim=16, state_feature_dim=8, down_dims=(16, 32), kernel_size=3,
+            n_groups=4, diffusion_step_embed_dim=16, num_visual_points=64, action_space="flange")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    """Two real ChipGrasp demonstrations as a LeRobot dataset, and their state and action columns."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = tmp_path_factory.mktemp("flange")
+    collect("ChipGrasp", 2, root / "raw", seed=0, progress=False)
+    convert(root / "raw", root / "data", progress=False)
+    table = LeRobotDataset("local/data", root=root / "data").hf_dataset.with_format("numpy", columns=[STATE, ACTION, "episode_index"])[:]
+    return root / "data", {k: np.asarray(v) for k, v in table.items()}
+
+
+def test_the_6d_rotation_is_rebuilt_whatever_the_columns_lengths():
+    R = Rotation.from_rotvec([[0.3, -1.2, 0.5], [2.0, 0.1, -0.4]]).as_matrix()
+    skewed = np.concatenate([2.5 * R[:, :, 0], 0.7 * R[:, :, 1] + 0.4 * R[:, :, 0]], axis=1)  # scaled, not orthogonal
+    rebuilt = rotation_from_6d(skewed)
+    np.testing.assert_allclose(rebuilt, R, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(rebuilt), 1.0)
+
+
+def test_recorded_joint_targets_come_back_through_the_teleoperation_ik(demos):
+    """The demonstration's own arm targets, read as flange poses and decoded step by step as a
+    rollout would (warm start from the last command): the decoded flange stays within the IK
+    tolerance of the recorded one and the joints stay near the recorded joints (no null-space drift)."""
+    _, table = demos
+    first = table["episode_index"] == table["episode_index"][0]
+    joints, state = table[ACTION][first].astype(float), table[STATE][first].astype(float)
+    kinematics = FlangeKinematics()
+    flange = kinematics.actions(joints)
+    assert flange.shape == (len(joints), FLANGE_ACTION_DIM)
+    np.testing.assert_array_equal(flange[:, 9:], joints[:, 7:])  # the hand's targets pass through
+    assert kinematics.state(state).shape == (len(state), FLANGE_STATE_DIM)
+    np.testing.assert_array_equal(kinematics.state(state)[:, 25:], state[:, :7])
+    decoder = FlangeActionDecoder(1)
+    decoded = np.stack([decoder.decode(a[None], s[None])[0] for a, s in zip(flange, state)])
+    assert decoder.ik_failures.tolist() == [0]
+    reached = kinematics.poses(decoded[:, :7])
+    position_error_m = np.linalg.norm(reached[:, :3] - flange[:, :3], axis=1)
+    assert position_error_m.max() < 1.5e-3, position_error_m.max()  # the IK's 1 mm tolerance (and the rate limit's first steps)
+    assert np.abs(decoded[:, :7] - joints[:, :7]).max() < 0.05
+    np.testing.assert_array_equal(decoded[:, 7:], joints[:, 7:])
+
+
+def test_a_pose_out_of_reach_holds_the_last_command_and_a_nan_is_refused(demos):
+    _, table = demos
+    kinematics = FlangeKinematics()
+    action, state = kinematics.actions(table[ACTION][:2].astype(float)), table[STATE][:2].astype(float)
+    decoder = FlangeActionDecoder(1)
+    held = decoder.decode(action[:1], state[:1])
+    far = action[1:].copy()
+    far[0, :3] += [2.0, 0.0, 0.0]  # two metres beyond: out of the arm's reach
+    again = decoder.decode(far, state[1:])
+    np.testing.assert_array_equal(again[0, :7], held[0, :7])
+    assert decoder.ik_failures.tolist() == [1]
+    decoder.reset()
+    assert decoder.ik_failures.tolist() == [0]
+    with pytest.raises(ValueError, match="flange actions of shape"):
+        decoder.decode(action[:, :23], state[:1])
+    broken = action[1:].copy()
+    broken[0, 3:9] = np.nan
+    with pytest.raises(ValueError, match=r"envs \[0\] are not finite"):
+        decoder.decode(broken, state[1:])
+
+
+def test_a_flange_policy_trains_on_flange_statistics_and_acts_in_the_env(demos, tmp_path):
+    data, table = demos
+    train = TrainConfig(steps=4, batch_size=8, checkpoint_every=4, log_every=2, holdout_episodes=1)
+    trainer = Trainer(data, tmp_path / "run", "vision", TINY, train, "cpu")
+    assert trainer.policy_cfg.output_features[ACTION].shape == (FLANGE_ACTION_DIM,)
+    assert trainer.policy_cfg.input_features[STATE].shape == (FLANGE_STATE_DIM,)
+    flange = FlangeKinematics().actions(table[ACTION].astype(float))
+    normalised = trainer.preprocessor({STATE: torch.from_numpy(trainer.dataset.arrays[STATE][:1]), "observation.point_cloud": torch.zeros(1, 64, 3),
+                                       ACTION: torch.from_numpy(flange.astype(np.float32))})[ACTION].numpy()  # fmt: skip
+    assert normalised.min() >= -1 - 1e-5 and normalised.max() <= 1 + 1e-5  # the flange columns' own ranges
+    moving = flange.max(0) - flange.min(0) > trainer.policy_cfg.min_max_floor
+    np.testing.assert_allclose(normalised.min(0)[moving], -1, atol=1e-5)
+    np.testing.assert_allclose(normalised.max(0)[moving], 1, atol=1e-5)
+    trainer.run(progress=False)
+    row = trainer.validation[-1]
+    assert np.isfinite(row["flange_mm"]) and np.isfinite(row["hand_mrad"]) and "arm_mrad" not in row
+    runner = PolicyRunner(tmp_path / "run" / "final", 1)
+    assert runner.flange is not None
+    [result] = run_episodes(tmp_path / "run" / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=12)
+    assert result.n_steps == 12 and result.failure == "time_limit"
