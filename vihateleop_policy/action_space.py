@@ -40,6 +40,14 @@ FLANGE_STATE_DIM = POSE_DIM + JOINTS
 ACTION_SPACES = ("joints", "flange")
 
 
+def joint_targets(policy_config: dict) -> int:
+    """How many joint targets a policy sends the env, from its saved `config.json` (a flange-space
+    policy's actions are decoded into one arm-hand's)."""
+    if policy_config.get("action_space", "joints") == "flange":
+        return JOINTS
+    return int(policy_config["output_features"]["action"]["shape"][0])
+
+
 def rotation_from_6d(r6: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) from the 6-D representation (..., 6) = (R e_x, R e_y), by
     Gram-Schmidt (module docstring); the columns need not be unit or orthogonal."""

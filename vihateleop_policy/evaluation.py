@@ -43,6 +43,7 @@ from typing import Any
 
 from vihateleop_envs.distributed import check_backend
 from vihateleop_envs.errors import MissingExtraError
+from vihateleop_policy.action_space import joint_targets
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.report import (
     MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
@@ -126,7 +127,7 @@ def check_request(run: str | Path, task: str | None, episodes: int, seed: int, w
     if task not in vihateleop_envs.TASKS:
         raise ValueError(f"unknown task {task!r}; available: {sorted(vihateleop_envs.TASKS)}")
     policy_config = json.loads((checkpoint / "config.json").read_text())
-    action_dim = policy_config["output_features"]["action"]["shape"][0]
+    action_dim = joint_targets(policy_config)
     env_dim = 46 if task_class(task).bimanual else 23
     if action_dim != env_dim:
         raise ValueError(f"{run} acts on {action_dim} joints, {task} has {env_dim}; it cannot be evaluated there")

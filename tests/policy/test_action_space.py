@@ -12,6 +12,7 @@ from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
 from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FLANGE_STATE_DIM, FlangeActionDecoder, FlangeKinematics, rotation_from_6d
 from vihateleop_policy.configuration_vitac import ACTION, STATE
+from vihateleop_policy.evaluation import check_request
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
 from vihateleop_policy.training import Trainer, TrainConfig
 
@@ -101,5 +102,8 @@ def test_a_flange_policy_trains_on_flange_statistics_and_acts_in_the_env(demos, 
     assert np.isfinite(row["flange_mm"]) and np.isfinite(row["hand_mrad"]) and "arm_mrad" not in row
     runner = PolicyRunner(tmp_path / "run" / "final", 1)
     assert runner.flange is not None
+    assert check_request(tmp_path / "run", "ChipGrasp", 1, 1000, 1) == "ChipGrasp"  # 25 flange actions, 23 joint targets
+    with pytest.raises(ValueError, match="acts on 23 joints, BimanualHandover has 46"):
+        check_request(tmp_path / "run", "BimanualHandover", 1, 1000, 1)
     [result] = run_episodes(tmp_path / "run" / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=12)
     assert result.n_steps == 12 and result.failure == "time_limit"
