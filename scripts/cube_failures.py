@@ -1,0 +1,111 @@
+"""How a CubeStack policy's placings fail: which cube it lifts, where it sets the blue cube down.
+
+    python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
+
+Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
+ground-truth poses recorded (the env's privileged state; the policy does not see it) and
+classifies each episode by what happened to the blue cube, the first to place:
+
+- `wrong_cube`: the first cube lifted 2 cm was not blue;
+- `never_lifted`: blue never rose 2 cm;
+- `set_on_red`: blue ended on red within the task's 8 mm (its `stacked` term);
+- `off_target`: blue came to rest lifted off the table (on red's edge, tilted) or on the table,
+  more than 8 mm from red's axis: `blue_final_offset_mm` says how far;
+- `still_held`: blue still in the hand at the end.
+
+Also per episode: the closest blue came to red's axis while within 1 cm of its stacked height
+(`closest_low_mm`: a descent that missed), and the seconds blue spent over red (within 3 cm of
+its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+CUBE_M = 0.05
+LIFT_M = 0.02
+
+
+def classify(states: np.ndarray, dt_s: float) -> dict:
+    """One episode's privileged states (T, K): pinch, then red, blue, yellow (pos 3 + quat 4)."""
+    pinch, red, blue, yellow = states[:, 0:3], states[:, 3:6], states[:, 10:13], states[:, 17:20]
+    rest_z = CUBE_M / 2
+    lifted = {name: np.flatnonzero(p[:, 2] > rest_z + LIFT_M) for name, p in (("red", red), ("blue", blue), ("yellow", yellow))}
+    first = min((idx[0], name) for name, idx in lifted.items() if len(idx)) if any(len(i) for i in lifted.values()) else None
+    offset = np.linalg.norm(blue[:, :2] - red[:, :2], axis=1)
+    height = blue[:, 2] - (red[:, 2] + CUBE_M)  # blue's centre above its stacked height
+    low = np.abs(height) < 0.01
+    in_hand = np.linalg.norm(pinch - blue, axis=1) < 0.04
+    final_offset = float(offset[-1])
+    if first is not None and first[1] != "blue":
+        outcome = "wrong_cube"
+    elif not len(lifted["blue"]):
+        outcome = "never_lifted"
+    elif in_hand[-1]:
+        outcome = "still_held"
+    elif final_offset < 0.008 and abs(height[-1]) < 0.005:
+        outcome = "set_on_red"
+    else:
+        outcome = "off_target"
+    return {
+        "outcome": outcome,
+        "first_lifted": first[1] if first else None,
+        "blue_final_offset_mm": round(final_offset * 1e3, 1),
+        "blue_final_height_mm": round(float(height[-1]) * 1e3, 1),
+        "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
+        "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("policy", type=Path)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=5000)
+    parser.add_argument("--blend-steps", type=int)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+
+    import gymnasium as gym
+    import torch
+    from tqdm import tqdm
+
+    import vihateleop_envs
+    from vihateleop_envs.files import write_text_atomic
+    from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
+
+    torch.set_num_threads(1)
+    runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(blend_steps=args.blend_steps))
+    env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
+    dt_s = float(env.unwrapped.control_dt_s)
+    rows = []
+    for seed in tqdm(range(args.seed, args.seed + args.episodes), desc="episodes"):
+        obs, _ = env.reset(seed=seed)
+        runner.reset([seed])
+        states, success = [obs["privileged_state"]], False
+        while True:
+            obs, _, terminated, truncated, info = env.step(runner.act({k: v[None] for k, v in obs.items()})[0])
+            states.append(obs["privileged_state"])
+            success = success or bool(info.get("is_success", False))
+            if terminated or truncated:
+                break
+        rows.append({"seed": seed, "success": success, **classify(np.asarray(states), dt_s)})
+        print(json.dumps(rows[-1]), flush=True)
+    env.close()
+    summary = {"policy": str(args.policy), "episodes": len(rows), "outcomes": dict(Counter(r["outcome"] for r in rows)),
+               "median_off_target_offset_mm": float(np.median([r["blue_final_offset_mm"] for r in rows if r["outcome"] == "off_target"] or [np.nan])),
+               "median_hover_s": float(np.median([r["hover_s"] for r in rows]))}  # fmt: skip
+    print(json.dumps(summary))
+    if args.json:
+        command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"
+        command += f" --blend-steps {args.blend_steps}" if args.blend_steps is not None else ""
+        write_text_atomic(args.json, json.dumps({"command": command, **summary, "rows": rows}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
