@@ -2,7 +2,7 @@
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
-        [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--grasp-spread-mm 10] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -14,7 +14,10 @@ paper's per-task rule, each task's `retarget_parallelism`; default `on`, see `OP
 `--perturb-mrad S` makes demonstrations that show recoveries (DART; `demos/perturbation.py`): the
 robot executes the operator's arm targets plus correlated noise of S mrad per joint (correlation
 time `--perturb-tau-s`), the episode records the commanded targets as `action` and the executed
-ones as `action.executed`.
+ones as `action.executed`. `--grasp-spread-mm D` has the operators take hold up to D mm off the
+centre of the pinched faces, across the pinch axis (`OperatorConfig.grasp_spread_m`), so the held
+object sits off the pinch centre and their placing (which aims the object, as seen, at its
+target) makes up for it: demonstrations whose placing depends on where the object is in the hand.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -35,6 +38,7 @@ import argparse
 import contextlib
 import json
 import logging
+import math
 import os
 import sys
 import time
@@ -135,7 +139,7 @@ def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | No
 
 def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
                        parallel: str | None, backend: str, address: str | None,
-                       perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
+                       perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -155,20 +159,26 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
         config |= {"haptics": haptics, "parallel": parallel}
         if perturbation is not None and perturbation.sigma_rad > 0:  # absent when off: earlier collections resume
             config["perturbation"] = asdict(perturbation)
-    elif haptics is not None or parallel is not None or perturbation is not None:
-        raise ConfigError("haptics, parallel and perturbation are settings of the operator source (--source operator)")
+        if not (math.isfinite(grasp_spread_m) and 0 <= grasp_spread_m <= 0.02):
+            raise ConfigError(f"--grasp-spread-mm must lie in [0, 20] (the pads are 24 mm long), got {grasp_spread_m * 1e3:g}")
+        if grasp_spread_m > 0:  # likewise absent at 0
+            config["grasp_spread_m"] = float(grasp_spread_m)
+    elif haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m:
+        raise ConfigError("haptics, parallel, perturbation and grasp spread are settings of the operator source (--source operator)")
     return config
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
             progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
-            address: str | None = None, perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
+            address: str | None = None, perturbation: PerturbationConfig | None = None,
+            grasp_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
-    `out/summary.json`. `haptics` (default True), `parallel` (default "on") and `perturbation`
-    (default none) are operator settings.
+    `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
+    (default none) and `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
-    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation)
+    config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
+                                grasp_spread_m)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -196,8 +206,10 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     label = source if source != "operator" else f"operator, haptics {'on' if haptics else 'off'}"
     if "perturbation" in config:
         label += f", perturbed {1000 * config['perturbation']['sigma_rad']:g} mrad"
+    if "grasp_spread_m" in config:
+        label += f", grasp spread {1000 * config['grasp_spread_m']:g} mm"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
-    extra = (haptics, parallel, perturbation if "perturbation" in config else None) if source == "operator" else ()
+    extra = (haptics, parallel, perturbation if "perturbation" in config else None, config.get("grasp_spread_m", 0.0)) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     with contextlib.ExitStack() as stack:
         if backend == "ray":
@@ -215,7 +227,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
     summary = {"task": task, "source": source, "seed": seed,
-               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation")},
+               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", "grasp_spread_m")},
                **summarise(ordered),
                "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
                "episodes_detail": ordered}  # fmt: skip
@@ -238,6 +250,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator source: the retargeter's parallelism term (default on; task = the paper's per-task rule)")
     parser.add_argument("--perturb-mrad", type=float, default=None,
                         help="operator source: correlated noise on the executed arm targets, mrad per joint (DART; default none)")
+    parser.add_argument("--grasp-spread-mm", type=float, default=0.0,
+                        help="operator: take hold up to this far off the centre of the pinched faces, across the pinch axis "
+                             "(uniform per grasp; default 0, the centre)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -251,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         perturbation = None if args.perturb_mrad is None else PerturbationConfig(args.perturb_mrad / 1000, args.perturb_tau_s)
         summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
                           haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address,
-                          perturbation=perturbation)  # fmt: skip
+                          perturbation=perturbation, grasp_spread_m=args.grasp_spread_mm / 1000)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

@@ -54,7 +54,11 @@ class OperatorConfig:
     open_fast_m_s, open_slow_m_s (letting go of robust / fragile objects).
     Reaching: approach_height_m (pre-grasp height above the grasp point), approach_offset_m
     (random horizontal offset of the pre-grasp point), correction_gain, correction_tolerance_m,
-    max_corrections (visual corrective sub-movements per reach), grasp_attempts.
+    max_corrections (visual corrective sub-movements per reach), grasp_attempts, grasp_spread_m
+    (where along the pinched faces the operator takes hold: the pinch centre shifted by a uniform
+    draw in +-grasp_spread_m along the horizontal axis across the pinch axis, per attempt; 0, the
+    default, aims at the centre; a choice, for demonstrations in which the held object sits off
+    the pinch centre and the placing must make up for it).
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -103,6 +107,7 @@ class OperatorConfig:
     correction_tolerance_m: float = 0.0015
     max_corrections: int = 3
     grasp_attempts: int = 2
+    grasp_spread_m: float = 0.0
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

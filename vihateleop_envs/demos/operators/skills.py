@@ -114,8 +114,9 @@ class GraspSkills:
         and lift); retries up to `grasp_attempts` times, each time squeezing more (the grasp's
         squeeze times the attempt), when the object did not come up with the hand.
         `grasp_point(pos, R)` maps the seen object pose to the wanted pinch centre (default: the
-        grasp's `offset_z_m` above the centre); `axis_world` overrides the grasp's pinch axis (a
-        box's, which depends on its seen pose). Sets `self.picked` (bool)."""
+        grasp's `offset_z_m` above the centre), shifted across the pinch axis by the config's
+        `grasp_spread_m` draw; `axis_world` overrides the grasp's pinch axis (a box's, which
+        depends on its seen pose). Sets `self.picked` (bool)."""
         g = self.grasps[grasp]
         side, width_m, approach_world, lift_m = g.side, g.width_m, g.approach_world, g.lift_m
         axis_world = g.axis_world if axis_world is None else axis_world
@@ -132,6 +133,9 @@ class GraspSkills:
             pos, R_obj = self.view.pose(obj)
             z_before = pos[2]
             centre = np.asarray(grasp_point(pos, R_obj), float)
+            across = np.cross([0.0, 0.0, 1.0], axis_world)
+            if c.grasp_spread_m > 0 and np.linalg.norm(across) > 1e-6:  # no draw at 0: the default's episodes stay as they were
+                centre = centre + self.rng.uniform(-c.grasp_spread_m, c.grasp_spread_m) * across / np.linalg.norm(across)
             R = shape.flange_rotation(axis_world, approach_world)
             approach_dir = R[:, 2]
             height = approach_m if approach_m is not None else self.rng.uniform(*c.approach_height_m)
