@@ -192,3 +192,25 @@ def test_a_perturbed_collection_keeps_the_commanded_labels(tmp_path, capped):
     assert collect_mod.main(["--task", "CubeStack", "--episodes", "1", "--out", str(tmp_path / "noisy"), "--source", "operator",
                              "--perturb-mrad", "3", "--workers", "1"]) == 0  # fmt: skip
     assert json.loads((tmp_path / "noisy" / "collection.json").read_text())["perturbation"]["sigma_rad"] == sigma
+
+
+@pytest.mark.slow
+def test_a_grasp_spread_puts_the_held_cube_off_the_pinch_centre(tmp_path, capped):
+    capped["steps"] = 240  # 12 s: the blue cube picked and lifted
+    summary = collect("CubeStack", 1, tmp_path / "spread", seed=0, source="operator", progress=False, grasp_spread_m=0.01)
+    assert summary["grasp_spread_m"] == 0.01
+    episode = read_episode(episode_path(tmp_path / "spread", 0))
+    assert episode.meta["source_config"]["config"]["grasp_spread_m"] == 0.01
+    [event] = [e for e in episode.meta["operator_events"] if e["event"] == "grasp_spread"][-1:]
+    assert event["obj"] == "blue_cube" and abs(event["shift_m"]) <= 0.01
+    state = episode.arrays["observation.privileged_state"]
+    pinch, blue = state[:, 0:3], state[:, 10:13]
+    carried = (blue[:, 2] > 0.045) & (np.linalg.norm(pinch - blue, axis=1) < 0.04)
+    assert carried.sum() > 10
+    # the cube sits where the operator took hold: its centre is off the pinch point by the drawn shift
+    offset_across = (blue[carried] - pinch[carried]) @ np.asarray(event["across"])
+    assert np.median(offset_across) == pytest.approx(-event["shift_m"], abs=0.003)
+    with pytest.raises(ConfigError, match="grasp-spread-mm must lie in"):
+        collect("CubeStack", 1, tmp_path / "wide", source="operator", progress=False, grasp_spread_m=0.03)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, grasp_spread_m=0.01)

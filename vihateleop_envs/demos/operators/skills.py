@@ -135,7 +135,10 @@ class GraspSkills:
             centre = np.asarray(grasp_point(pos, R_obj), float)
             across = np.cross([0.0, 0.0, 1.0], axis_world)
             if c.grasp_spread_m > 0 and np.linalg.norm(across) > 1e-6:  # no draw at 0: the default's episodes stay as they were
-                centre = centre + self.rng.uniform(-c.grasp_spread_m, c.grasp_spread_m) * across / np.linalg.norm(across)
+                across /= np.linalg.norm(across)
+                shift = float(self.rng.uniform(-c.grasp_spread_m, c.grasp_spread_m))
+                centre = centre + shift * across
+                self.log("grasp_spread", obj=obj, shift_m=shift, across=across.tolist())
             R = shape.flange_rotation(axis_world, approach_world)
             approach_dir = R[:, 2]
             height = approach_m if approach_m is not None else self.rng.uniform(*c.approach_height_m)
