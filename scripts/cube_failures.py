@@ -15,7 +15,9 @@ classifies each episode by what happened to the blue cube, the first to place:
 
 Also per episode: the closest blue came to red's axis while within 1 cm of its stacked height
 (`closest_low_mm`: a descent that missed), and the seconds blue spent over red (within 3 cm of
-its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down).
+its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down),
+and the median horizontal offset of blue's centre from the pinch point while it is carried
+(`in_hand_offset_mm`: how far off centre the policy took hold).
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
     height = blue[:, 2] - (red[:, 2] + CUBE_M)  # blue's centre above its stacked height
     low = np.abs(height) < 0.01
     in_hand = np.linalg.norm(pinch - blue, axis=1) < 0.04
+    carried = in_hand & (blue[:, 2] > rest_z + LIFT_M)
     final_offset = float(offset[-1])
     if first is not None and first[1] != "blue":
         outcome = "wrong_cube"
@@ -59,6 +62,7 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
         "blue_final_height_mm": round(float(height[-1]) * 1e3, 1),
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
+        "in_hand_offset_mm": round(float(np.median(np.linalg.norm((blue - pinch)[carried, :2], axis=1))) * 1e3, 1) if carried.any() else None,
     }
 
 
@@ -99,7 +103,8 @@ def main() -> None:
     env.close()
     summary = {"policy": str(args.policy), "episodes": len(rows), "outcomes": dict(Counter(r["outcome"] for r in rows)),
                "median_off_target_offset_mm": float(np.median([r["blue_final_offset_mm"] for r in rows if r["outcome"] == "off_target"] or [np.nan])),
-               "median_hover_s": float(np.median([r["hover_s"] for r in rows]))}  # fmt: skip
+               "median_hover_s": float(np.median([r["hover_s"] for r in rows])),
+               "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan]))}  # fmt: skip
     print(json.dumps(summary))
     if args.json:
         command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"
