@@ -1,6 +1,8 @@
 """How a CubeStack policy's placings fail: which cube it lifts, where it sets the blue cube down.
 
     python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
+    python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150
+
 
 Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
 ground-truth poses recorded (the env's privileged state; the policy does not see it) and
@@ -17,7 +19,9 @@ Also per episode: the closest blue came to red's axis while within 1 cm of its s
 (`closest_low_mm`: a descent that missed), and the seconds blue spent over red (within 3 cm of
 its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down),
 and the median horizontal offset of blue's centre from the pinch point while it is carried
-(`in_hand_offset_mm`: how far off centre the policy took hold).
+(`in_hand_offset_mm`: how far off centre the policy took hold). `--demos DATASET` prints the
+same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
+(`observation.environment_state`): the per-episode medians' quartiles.
 """
 
 from __future__ import annotations
@@ -66,14 +70,36 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
     }
 
 
+def demo_in_hand_offsets(dataset: Path) -> dict:
+    """Per-episode median horizontal offset (mm) of the carried blue cube from the pinch point."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format(
+        "numpy", columns=["observation.environment_state", "episode_index"])[:]  # fmt: skip
+    states, episode = np.asarray(table["observation.environment_state"]), np.asarray(table["episode_index"])
+    pinch, blue = states[:, 0:3], states[:, 10:13]
+    carried = (blue[:, 2] > CUBE_M / 2 + LIFT_M) & (np.linalg.norm(pinch - blue, axis=1) < 0.04)
+    offset = np.linalg.norm((blue - pinch)[:, :2], axis=1) * 1e3
+    medians = np.array([np.median(offset[carried & (episode == e)]) for e in np.unique(episode) if (carried & (episode == e)).any()])
+    q25, q50, q75, q90 = np.percentile(medians, [25, 50, 75, 90])
+    return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": {"p25": round(q25, 1), "median": round(q50, 1),
+            "p75": round(q75, 1), "p90": round(q90, 1), "max": round(float(medians.max()), 1)}}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("policy", type=Path)
+    parser.add_argument("policy", type=Path, nargs="?")
+    parser.add_argument("--demos", type=Path, help="a LeRobot dataset: the demonstrations' in-hand offsets instead")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=5000)
     parser.add_argument("--blend-steps", type=int)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    if args.demos is not None:
+        print(json.dumps(demo_in_hand_offsets(args.demos)))
+        return
+    if args.policy is None:
+        parser.error("give a POLICY, or --demos DATASET")
 
     import gymnasium as gym
     import torch
