@@ -67,7 +67,7 @@ def main() -> None:
         joints_ok, _ = replay(env, seed, actions)
         flange_ok, sent = replay(env, seed, actions, decoder, kinematics)
         n = len(sent)
-        row = {"episode": path.name, "seed": seed, "steps": int(len(actions)), "joint_replay_success": joints_ok,
+        row = {"episode": path.name, "seed": seed, "steps": len(actions), "joint_replay_success": joints_ok,
                "flange_replay_success": flange_ok, "ik_failures": int(decoder.ik_failures[0]),
                "max_arm_joint_difference_mrad": round(float(np.abs(sent[:, :7] - actions[:n, :7]).max()) * 1e3, 2)}  # fmt: skip
         rows.append(row)

@@ -10,11 +10,17 @@ from scipy.spatial.transform import Rotation
 
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
-from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FLANGE_STATE_DIM, FlangeActionDecoder, FlangeKinematics, rotation_from_6d
+from vihateleop_policy.action_space import (
+    FLANGE_ACTION_DIM,
+    FLANGE_STATE_DIM,
+    FlangeActionDecoder,
+    FlangeKinematics,
+    rotation_from_6d,
+)
 from vihateleop_policy.configuration_vitac import ACTION, STATE
 from vihateleop_policy.evaluation import check_request
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
-from vihateleop_policy.training import Trainer, TrainConfig
+from vihateleop_policy.training import TrainConfig, Trainer
 
 TINY = dict(point_encoder_dims=(16,), point_feature_dim=16, state_feature_dim=8, down_dims=(16, 32), kernel_size=3,
             n_groups=4, diffusion_step_embed_dim=16, num_visual_points=64, action_space="flange")  # fmt: skip
