@@ -3,8 +3,9 @@
 For held-out frames t, the policy samples an action chunk from the observations the demonstrator
 had, and the executed part of it (the `n_action_steps` targets from t on) is compared with what the
 demonstrator sent next. Reported per arm and hand joint group as the mean absolute error in mrad
-(for flange actions the flange position's in mm), over the targets that lie inside their episode. A low error is necessary for closed-loop success,
-not sufficient (compounding errors and the states a policy visits on its own are not measured).
+(for flange actions the flange position's in mm), over the targets that lie inside their episode.
+A low error is necessary for closed-loop success, not sufficient (compounding errors and the
+states a policy visits on its own are not measured).
 
 Holding still (predicting the current joint positions for every target) is the baseline printed
 beside it: an error near that one means the policy has learnt little.
