@@ -3,7 +3,6 @@
     python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
     python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150
 
-
 Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
 ground-truth poses recorded (the env's privileged state; the policy does not see it) and
 classifies each episode by what happened to the blue cube, the first to place:
@@ -35,19 +34,41 @@ import numpy as np
 
 CUBE_M = 0.05
 LIFT_M = 0.02
+HELD_M = 0.04
+"""A cube whose centre is this close to the pinch point is in the hand."""
+
+
+def positions(states: np.ndarray) -> dict[str, np.ndarray]:
+    """The pinch point and the three cubes' centres (T, 3) from CubeStack privileged states."""
+    from vihateleop_policy.probe import privileged_layout
+
+    out = {"pinch": states[:, 0:3]}
+    for name in ("red", "blue", "yellow"):
+        out[name] = states[:, privileged_layout("CubeStack", f"{name}_cube")[0]]
+    return out
+
+
+def carried(pinch: np.ndarray, cube: np.ndarray) -> np.ndarray:
+    """Frames in which the cube is in the hand and lifted 2 cm off the table."""
+    return (np.linalg.norm(pinch - cube, axis=1) < HELD_M) & (cube[:, 2] > CUBE_M / 2 + LIFT_M)
+
+
+def in_hand_offset_mm(pinch: np.ndarray, cube: np.ndarray, frames: np.ndarray) -> float:
+    """Median horizontal offset (mm) of the cube's centre from the pinch point over `frames`."""
+    return float(np.median(np.linalg.norm((cube - pinch)[frames, :2], axis=1))) * 1e3
 
 
 def classify(states: np.ndarray, dt_s: float) -> dict:
-    """One episode's privileged states (T, K): pinch, then red, blue, yellow (pos 3 + quat 4)."""
-    pinch, red, blue, yellow = states[:, 0:3], states[:, 3:6], states[:, 10:13], states[:, 17:20]
-    rest_z = CUBE_M / 2
-    lifted = {name: np.flatnonzero(p[:, 2] > rest_z + LIFT_M) for name, p in (("red", red), ("blue", blue), ("yellow", yellow))}
+    """One episode's privileged states (T, K): its blue cube's fate (module docstring)."""
+    p = positions(states)
+    pinch, red, blue = p["pinch"], p["red"], p["blue"]
+    lifted = {name: np.flatnonzero(p[name][:, 2] > CUBE_M / 2 + LIFT_M) for name in ("red", "blue", "yellow")}
     first = min((idx[0], name) for name, idx in lifted.items() if len(idx)) if any(len(i) for i in lifted.values()) else None
     offset = np.linalg.norm(blue[:, :2] - red[:, :2], axis=1)
     height = blue[:, 2] - (red[:, 2] + CUBE_M)  # blue's centre above its stacked height
     low = np.abs(height) < 0.01
-    in_hand = np.linalg.norm(pinch - blue, axis=1) < 0.04
-    carried = in_hand & (blue[:, 2] > rest_z + LIFT_M)
+    in_hand = np.linalg.norm(pinch - blue, axis=1) < HELD_M
+    held = carried(pinch, blue)
     final_offset = float(offset[-1])
     if first is not None and first[1] != "blue":
         outcome = "wrong_cube"
@@ -66,7 +87,7 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
         "blue_final_height_mm": round(float(height[-1]) * 1e3, 1),
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
-        "in_hand_offset_mm": round(float(np.median(np.linalg.norm((blue - pinch)[carried, :2], axis=1))) * 1e3, 1) if carried.any() else None,
+        "in_hand_offset_mm": round(in_hand_offset_mm(pinch, blue, held), 1) if held.any() else None,
     }
 
 
@@ -76,11 +97,9 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
 
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format(
         "numpy", columns=["observation.environment_state", "episode_index"])[:]  # fmt: skip
-    states, episode = np.asarray(table["observation.environment_state"]), np.asarray(table["episode_index"])
-    pinch, blue = states[:, 0:3], states[:, 10:13]
-    carried = (blue[:, 2] > CUBE_M / 2 + LIFT_M) & (np.linalg.norm(pinch - blue, axis=1) < 0.04)
-    offset = np.linalg.norm((blue - pinch)[:, :2], axis=1) * 1e3
-    medians = np.array([np.median(offset[carried & (episode == e)]) for e in np.unique(episode) if (carried & (episode == e)).any()])
+    p, episode = positions(np.asarray(table["observation.environment_state"])), np.asarray(table["episode_index"])
+    held = carried(p["pinch"], p["blue"])
+    medians = np.array([in_hand_offset_mm(p["pinch"], p["blue"], held & (episode == e)) for e in np.unique(episode) if (held & (episode == e)).any()])
     q25, q50, q75, q90 = np.percentile(medians, [25, 50, 75, 90])
     return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": {"p25": round(q25, 1), "median": round(q50, 1),
             "p75": round(q75, 1), "p90": round(q90, 1), "max": round(float(medians.max()), 1)}}  # fmt: skip

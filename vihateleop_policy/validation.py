@@ -18,11 +18,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from vihateleop_policy.action_space import POSE_DIM
+from vihateleop_policy.action_space import ARM_JOINTS, POSE_DIM
+from vihateleop_policy.action_space import JOINTS as JOINTS_PER_ARM
 from vihateleop_policy.configuration_vitac import ACTION, STATE
-
-ARM_JOINTS = 7
-JOINTS_PER_ARM = 23
 
 
 def error_groups(action_dim: int, action_space: str = "joints") -> dict[str, tuple[np.ndarray, str]]:
