@@ -2,6 +2,7 @@
 
     python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
     python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150
+    python scripts/cube_failures.py --operator [--episodes 20] [--seed 5000] [--json out.json]
 
 Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
 ground-truth poses recorded (the env's privileged state; the policy does not see it) and
@@ -21,6 +22,13 @@ and the median horizontal offset of blue's centre from the pinch point while it 
 (`in_hand_offset_mm`: how far off centre the policy took hold). `--demos DATASET` prints the
 same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles.
+
+How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
+horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
+index/middle pads, horizontal; the squeeze centres the cube along it) and across it (what the
+squeeze cannot correct), the pinch point's horizontal speed then (closing while still moving),
+the pads' aperture; and the same offsets at the step blue first rises 2 cm. `--operator` rolls
+the synthetic operators out (haptics on, as collected) on the same seeds and reports the same.
 """
 
 from __future__ import annotations
@@ -91,6 +99,93 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
     }
 
 
+def grasp_recorder(env):
+    """A function of no arguments giving the env's current grasp geometry (10,): thumb pad, mean of
+    the index and middle pads, blue's centre (world, m), and 1.0 if any part of the hand touches blue."""
+    from vihateleop_envs.contacts import FingerForces
+
+    u = env.unwrapped
+    fingers, blue = FingerForces(u.model, u.robots), u.body_id("blue_cube")
+    mask = fingers.body_mask([blue])
+
+    def frame() -> np.ndarray:
+        thumb, index, middle = u.data.site_xpos[u.robots[0].pad_site_ids]
+        touching = float(fingers.touching_hands(u.data, mask)[0])
+        return np.concatenate([thumb, (index + middle) / 2, u.data.xpos[blue], [touching]])
+
+    return frame
+
+
+def grasp(frames: np.ndarray, dt_s: float) -> dict:
+    """How the hand took hold of blue, from `grasp_recorder` rows (T, 10) (module docstring)."""
+    thumb, fingers, blue, touching = frames[:, 0:3], frames[:, 3:6], frames[:, 6:9], frames[:, 9] > 0.5
+    pinch = (thumb + fingers) / 2
+    touched = np.flatnonzero(touching)
+    if not len(touched):
+        return {"touched": False}
+
+    def offsets(t: int) -> tuple[float, float]:
+        axis = (fingers - thumb)[t, :2] / max(np.linalg.norm((fingers - thumb)[t, :2]), 1e-9)
+        d = (blue - pinch)[t, :2]
+        return round(float(d @ axis) * 1e3, 1), round(float(d @ np.array([-axis[1], axis[0]])) * 1e3, 1)
+
+    t0 = int(touched[0])
+    before = max(t0 - 1, 0)
+    speed = np.linalg.norm(np.diff(pinch[max(t0 - 3, 0): t0 + 1, :2], axis=0), axis=1).mean() / dt_s if t0 > 0 else 0.0
+    out = {"touched": True, "touch_s": round(t0 * dt_s, 2)}
+    out["touch_along_mm"], out["touch_across_mm"] = offsets(before)
+    out["touch_speed_mm_s"] = round(float(speed) * 1e3, 1)
+    out["touch_aperture_mm"] = round(float(np.linalg.norm(fingers[before] - thumb[before])) * 1e3, 1)
+    lifted = np.flatnonzero(blue[:, 2] > blue[0, 2] + LIFT_M)
+    if len(lifted):
+        out["lift_along_mm"], out["lift_across_mm"] = offsets(int(lifted[0]))
+    return out
+
+
+def grasp_summary(rows: list[dict]) -> dict:
+    """Medians over episodes of the absolute `grasp` offsets and the touch speed."""
+    keys = ("touch_along_mm", "touch_across_mm", "touch_speed_mm_s", "touch_aperture_mm", "lift_along_mm", "lift_across_mm")
+    return {key: round(float(np.median([abs(r["grasp"][key]) for r in rows if key in r["grasp"]] or [np.nan])), 1) for key in keys}
+
+
+def operator_episode(env, seed: int) -> tuple[np.ndarray, bool]:
+    """One synthetic-operator episode (haptics on, as `vihateleop-collect` drives it): its
+    `grasp_recorder` rows (T, 10) and whether it succeeded."""
+    from vihateleop_envs.demos.operators import OPERATOR_SESSION, HapticFeedback, make_operator
+    from vihateleop_envs.teleop.session import TeleopSession
+
+    feedback = HapticFeedback(("right",))
+    operator = make_operator("CubeStack", env, seed=seed, feedback=feedback)
+    session = TeleopSession(env, operator, OPERATOR_SESSION, sinks=feedback.sinks())
+    session.reset(seed=seed)
+    grasp_frame = grasp_recorder(env)
+    frames, success = [grasp_frame()], False
+    while not operator.finished:
+        _, _, terminated, truncated, info = session.step()
+        frames.append(grasp_frame())
+        success = success or bool(info.get("is_success", False))
+        if terminated or truncated:
+            break
+    return np.asarray(frames), success
+
+
+def operator_rows(seed: int, episodes: int) -> list[dict]:
+    """The synthetic operators' grasps on seeds `seed ..`."""
+    import gymnasium as gym
+
+    import vihateleop_envs
+
+    env = gym.make(vihateleop_envs.env_id("CubeStack"))
+    dt_s = float(env.unwrapped.control_dt_s)
+    rows = []
+    for s in range(seed, seed + episodes):
+        frames, success = operator_episode(env, s)
+        rows.append({"seed": s, "success": success, "grasp": grasp(frames, dt_s)})
+        print(json.dumps(rows[-1]), flush=True)
+    env.close()
+    return rows
+
+
 def demo_in_hand_offsets(dataset: Path) -> dict:
     """Per-episode median horizontal offset (mm) of the carried blue cube from the pinch point."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -109,6 +204,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("policy", type=Path, nargs="?")
     parser.add_argument("--demos", type=Path, help="a LeRobot dataset: the demonstrations' in-hand offsets instead")
+    parser.add_argument("--operator", action="store_true", help="the synthetic operators' grasps on the same seeds instead")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=5000)
     parser.add_argument("--blend-steps", type=int)
@@ -117,8 +213,18 @@ def main() -> None:
     if args.demos is not None:
         print(json.dumps(demo_in_hand_offsets(args.demos)))
         return
+    if args.operator:
+        rows = operator_rows(args.seed, args.episodes)
+        summary = {"source": "operator", "episodes": len(rows), "successes": sum(r["success"] for r in rows), "grasp": grasp_summary(rows)}
+        print(json.dumps(summary))
+        if args.json:
+            from vihateleop_envs.files import write_text_atomic
+
+            command = f"python scripts/cube_failures.py --operator --episodes {args.episodes} --seed {args.seed}"
+            write_text_atomic(args.json, json.dumps({"command": command, **summary, "rows": rows}, indent=2) + "\n")
+        return
     if args.policy is None:
-        parser.error("give a POLICY, or --demos DATASET")
+        parser.error("give a POLICY, --demos DATASET or --operator")
 
     import gymnasium as gym
     import torch
@@ -132,24 +238,27 @@ def main() -> None:
     runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(blend_steps=args.blend_steps))
     env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
     dt_s = float(env.unwrapped.control_dt_s)
+    grasp_frame = grasp_recorder(env)
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.episodes), desc="episodes"):
         obs, _ = env.reset(seed=seed)
         runner.reset([seed])
-        states, success = [obs["privileged_state"]], False
+        states, frames, success = [obs["privileged_state"]], [grasp_frame()], False
         while True:
             obs, _, terminated, truncated, info = env.step(runner.act({k: v[None] for k, v in obs.items()})[0])
             states.append(obs["privileged_state"])
+            frames.append(grasp_frame())
             success = success or bool(info.get("is_success", False))
             if terminated or truncated:
                 break
-        rows.append({"seed": seed, "success": success, **classify(np.asarray(states), dt_s)})
+        rows.append({"seed": seed, "success": success, **classify(np.asarray(states), dt_s), "grasp": grasp(np.asarray(frames), dt_s)})
         print(json.dumps(rows[-1]), flush=True)
     env.close()
     summary = {"policy": str(args.policy), "episodes": len(rows), "outcomes": dict(Counter(r["outcome"] for r in rows)),
                "median_off_target_offset_mm": float(np.median([r["blue_final_offset_mm"] for r in rows if r["outcome"] == "off_target"] or [np.nan])),
                "median_hover_s": float(np.median([r["hover_s"] for r in rows])),
-               "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan]))}  # fmt: skip
+               "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan])),
+               "grasp": grasp_summary(rows)}  # fmt: skip
     print(json.dumps(summary))
     if args.json:
         command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vihateleop_envs.demos.collect import collect
@@ -35,3 +36,29 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     assert classify(states[:40], 0.05)["outcome"] == "never_lifted"
     carried = (states[:, 12] > 0.045).nonzero()[0]
     assert classify(states[: carried[5]], 0.05)["outcome"] == "still_held"
+
+
+def test_the_operator_touches_blue_at_the_pinch_centre_and_a_shift_across_the_axis_reads_as_one():
+    import gymnasium as gym
+
+    import vihateleop_envs
+
+    script = _script()
+    env = gym.make(vihateleop_envs.env_id("CubeStack"))
+    frames, success = script.operator_episode(env, 0)
+    dt_s = float(env.unwrapped.control_dt_s)
+    env.close()
+    assert success
+    taken = script.grasp(frames, dt_s)
+    assert taken["touched"] and 1.0 < taken["touch_s"] < 15.0
+    assert abs(taken["touch_along_mm"]) < 4 and abs(taken["touch_across_mm"]) < 4
+    assert abs(taken["lift_across_mm"]) < 4 and taken["touch_aperture_mm"] > 40  # open hand at first touch
+
+    t = round(taken["touch_s"] / dt_s) - 1
+    axis = (frames[t, 3:5] - frames[t, 0:2]) / np.linalg.norm(frames[t, 3:5] - frames[t, 0:2])
+    shifted = frames.copy()
+    shifted[:, 6:8] += 0.010 * np.array([-axis[1], axis[0]])  # blue 10 mm across the pinch axis
+    moved = script.grasp(shifted, dt_s)
+    assert moved["touch_across_mm"] == pytest.approx(taken["touch_across_mm"] + 10.0, abs=0.15)
+    assert moved["touch_along_mm"] == pytest.approx(taken["touch_along_mm"], abs=0.15)
+    assert not script.grasp(np.zeros((5, 10)), dt_s)["touched"]
