@@ -11,7 +11,8 @@ the first two columns of its rotation R (the continuous 6-D representation of Zh
 Training reads the demonstrations' arm joint targets through forward kinematics
 (`FlangeKinematics.actions`); the state becomes the current flange pose, the hand joints and the
 arm joints, [p, R e_x, R e_y, q_hand, q_arm] (32,) (`FlangeKinematics.state`), so that its first
-25 columns line up with the action's, as the joint state lines up with joint actions. At rollout
+25 columns line up with the action's, as the joint state lines up with joint actions (without the
+arm joints, (25,), where training moves the scene: `augmentation.py`). At rollout
 each env has its own `ArmTeleop`, whose `reach` turns the predicted pose into joint targets as
 the teleoperation did for the operator: IK warm-started from the last command, the last valid
 command held where IK fails, the step rate-limited (`FlangeActionDecoder`). The operator's
@@ -89,10 +90,12 @@ class FlangeKinematics:
         a = _check_joints(joint_actions, "actions")
         return np.concatenate([self.poses(a[:, :ARM_JOINTS]), a[:, ARM_JOINTS:]], axis=1).astype(a.dtype)
 
-    def state(self, joint_state: np.ndarray) -> np.ndarray:
-        """Joint positions (N, 23) -> flange state (N, 32): flange pose, hand joints, arm joints."""
+    def state(self, joint_state: np.ndarray, arm_joints: bool = True) -> np.ndarray:
+        """Joint positions (N, 23) -> flange state (N, 32): flange pose, hand joints, arm joints
+        (without `arm_joints`, (N, 25))."""
         s = _check_joints(joint_state, "states")
-        return np.concatenate([self.poses(s[:, :ARM_JOINTS]), s[:, ARM_JOINTS:], s[:, :ARM_JOINTS]], axis=1).astype(s.dtype)
+        parts = [self.poses(s[:, :ARM_JOINTS]), s[:, ARM_JOINTS:]] + ([s[:, :ARM_JOINTS]] if arm_joints else [])
+        return np.concatenate(parts, axis=1).astype(s.dtype)
 
 
 class FlangeActionDecoder:

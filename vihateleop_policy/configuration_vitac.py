@@ -99,6 +99,13 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             then the hand's joint targets; the state becomes the flange pose, hand joints and arm
             joints), decoded at rollout by the teleoperation's own IK with hold-last-valid and
             rate limit (`action_space.py`). Single-arm tasks only.
+        flange_state_arm_joints: with flange actions, whether the state ends with the arm's joints
+            (False: flange pose and hand joints only, which `translation_augment_m` needs: joint
+            angles would give away where the scene really was).
+        translation_augment_m: r > 0 moves each training window's whole scene, the cloud, the
+            taxels and the flange positions of state and action, by one shift drawn uniformly
+            from [-r, r]^2 in the table plane (`augmentation.py`); flange actions without the arm
+            joints in the state only. 0 trains on the scenes as recorded.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -148,6 +155,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     hand_frame_scale_m: float = 0.1
     hand_frame_mapping: str = "linear"
     action_space: str = "joints"
+    flange_state_arm_joints: bool = True
+    translation_augment_m: float = 0.0
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -199,6 +208,12 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError(f"tactile_encoding must be one of {TACTILE_ENCODINGS}, got {self.tactile_encoding!r}")
         if self.action_space not in ACTION_SPACES:
             raise ValueError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
+        if self.translation_augment_m < 0:
+            raise ValueError(f"translation_augment_m must be >= 0, got {self.translation_augment_m}")
+        if self.translation_augment_m > 0 and (self.action_space != "flange" or self.flange_state_arm_joints or self.privileged_state):
+            raise ValueError("translation_augment_m moves the scene and the flange with it: it needs action_space 'flange' "
+                             "with flange_state_arm_joints false (the arm's joints would give the true place away) "
+                             "and no privileged_state")  # fmt: skip
         if self.min_max_floor < 0:
             raise ValueError(f"min_max_floor must be >= 0, got {self.min_max_floor}")
         if self.prediction_type not in ("epsilon", "sample"):
@@ -323,7 +338,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
 
 def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False, point_colour: bool = False,
-                    hand_frame_points: bool = False, action_space: str = "joints") -> tuple[dict, dict]:  # fmt: skip
+                    hand_frame_points: bool = False, action_space: str = "joints",
+                    flange_state_arm_joints: bool = True) -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
     (with the cloud's colours, the taxels' positions for `hand_frame_points`, the ground-truth
     environment state for the privileged diagnostic, and the state and action of `action_space`)."""
@@ -345,6 +361,6 @@ def policy_features(dataset_features: dict, modality: str, privileged_state: boo
         if outputs[ACTION].shape != (JOINTS,):
             raise KeyError(f"the flange action space is for one FR3 + LEAP arm-hand ({JOINTS} joint targets); "
                            f"this dataset's actions are {outputs[ACTION].shape}")  # fmt: skip
-        inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(FLANGE_STATE_DIM,))
+        inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(FLANGE_STATE_DIM if flange_state_arm_joints else FLANGE_ACTION_DIM,))
         outputs[ACTION] = PolicyFeature(type=FeatureType.ACTION, shape=(FLANGE_ACTION_DIM,))
     return inputs, outputs

@@ -198,7 +198,8 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     if c.action_space == "flange":
         from vihateleop_policy.action_space import FlangeKinematics
 
-        data.transform_column(STATE, FlangeKinematics().state)
+        kinematics = FlangeKinematics()
+        data.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=c.flange_state_arm_joints))
     episode = data.arrays["episode_index"]
     where, goal = privileged_layout(config["task"], body)
     env_state = data.arrays[ENV_STATE]

@@ -154,7 +154,8 @@ class PolicyRunner:
         actions through its `FlangeActionDecoder`)."""
         batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
         if self.flange is not None:
-            batch["observation.state"] = torch.as_tensor(self.flange.kinematics.state(observation["agent_pos"]), dtype=torch.float32)
+            state = self.flange.kinematics.state(observation["agent_pos"], arm_joints=self.policy.config.flange_state_arm_joints)
+            batch["observation.state"] = torch.as_tensor(state, dtype=torch.float32)
         if self.settings.touch_off:  # a copy: as_tensor shares the env's observation arrays
             taxels = batch["observation.tactile_points"].clone()
             taxels[..., 3] = 0.0

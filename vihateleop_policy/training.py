@@ -44,6 +44,7 @@ from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.action_space import FlangeKinematics
+from vihateleop_policy.augmentation import draw_shifts, shift_scene, widen_positions
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
 from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
 from vihateleop_policy.device import resolve_device
@@ -176,7 +177,8 @@ class Trainer:
         try:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")),
                                               bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")),
-                                              overrides.get("action_space", "joints"))  # fmt: skip
+                                              overrides.get("action_space", "joints"),
+                                              bool(overrides.get("flange_state_arm_joints", True)))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg
@@ -209,7 +211,8 @@ class Trainer:
         recomputed = ()
         if self.policy_cfg.action_space == "flange":
             kinematics = FlangeKinematics()
-            self.dataset.transform_column(STATE, kinematics.state)
+            arm_joints = self.policy_cfg.flange_state_arm_joints
+            self.dataset.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=arm_joints))
             self.dataset.transform_column(ACTION, kinematics.actions)
             recomputed = (STATE, ACTION)
         try:
@@ -224,6 +227,8 @@ class Trainer:
         for k in recomputed:  # columns in the policy's own terms: their statistics from the columns themselves
             column = self.dataset.arrays[k].astype(np.float64)
             stats[k] = {s: torch.as_tensor(getattr(column, s)(axis=0), dtype=torch.float32) for s in ("min", "max", "mean", "std")}
+        if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]
+            stats = widen_positions(stats, (STATE, ACTION), self.policy_cfg.translation_augment_m)
         stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
         self.preprocessor, self.postprocessor = make_vitac_diffusion_pre_post_processors(self.policy_cfg, stats)
 
@@ -307,7 +312,10 @@ class Trainer:
     # ------------------------------------------------------------------ loop
     def train_step(self) -> float:
         indices = self.sampler.next_indices()[self.rank :: self.world_size]
-        batch = self.preprocessor(self.dataset.batch(indices))
+        raw = self.dataset.batch(indices)
+        if self.policy_cfg.translation_augment_m > 0:
+            raw = shift_scene(raw, draw_shifts(len(indices), self.policy_cfg.translation_augment_m, self.generator))
+        batch = self.preprocessor(raw)
         self.policy.train()
         with torch.autocast(self.device.split(":")[0], dtype=torch.bfloat16, enabled=self.train_cfg.bf16):
             loss, _ = self.model(batch, generator=self.generator)

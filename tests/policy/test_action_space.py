@@ -20,7 +20,7 @@ from vihateleop_policy.action_space import (
 from vihateleop_policy.configuration_vitac import ACTION, STATE
 from vihateleop_policy.evaluation import check_request
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
-from vihateleop_policy.training import TrainConfig, Trainer
+from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
 
 TINY = dict(point_encoder_dims=(16,), point_feature_dim=16, state_feature_dim=8, down_dims=(16, 32), kernel_size=3,
             n_groups=4, diffusion_step_embed_dim=16, num_visual_points=64, action_space="flange")  # fmt: skip
@@ -113,3 +113,49 @@ def test_a_flange_policy_trains_on_flange_statistics_and_acts_in_the_env(demos, 
         check_request(tmp_path / "run", "BimanualHandover", 1, 1000, 1)
     [result] = run_episodes(tmp_path / "run" / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=12)
     assert result.n_steps == 12 and result.failure == "time_limit"
+
+
+def test_a_shifted_scene_moves_cloud_taxels_and_flange_together_and_keeps_their_relations(demos, tmp_path):
+    from vihateleop_policy.augmentation import draw_shifts, shift_scene
+    from vihateleop_policy.configuration_vitac import POINT_CLOUD, SCENE_CLOUD, TACTILE_POINTS
+
+    data, _ = demos
+    settings = TINY | dict(flange_state_arm_joints=False, translation_augment_m=0.04, scene_context=True)
+    trainer = Trainer(data, tmp_path / "run", "visual_tactile", settings,
+                      TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
+    batch = trainer.dataset.batch(np.arange(0, 280, 35))
+    before = {k: v.clone() for k, v in batch.items()}
+    shift = draw_shifts(8, 0.04, torch.Generator().manual_seed(3))
+    assert shift[:, 2].abs().max() == 0 and shift[:, :2].abs().max() <= 0.04 and shift[:, :2].std() > 0.005
+    moved = shift_scene(batch, shift)
+    for key in batch:
+        torch.testing.assert_close(batch[key], before[key], rtol=0, atol=0)  # the input is left as it was
+    for key, lead in ((POINT_CLOUD, 2), (SCENE_CLOUD, 1), (TACTILE_POINTS, 2)):
+        d = shift.view(8, *([1] * lead), 3)
+        torch.testing.assert_close(moved[key][..., :3], batch[key][..., :3] + d)
+        torch.testing.assert_close(moved[key][..., 3:], batch[key][..., 3:])  # deformation (taxels) untouched
+    for key in (STATE, ACTION):
+        torch.testing.assert_close(moved[key][..., :3], batch[key][..., :3] + shift.view(8, 1, 3))
+        torch.testing.assert_close(moved[key][..., 3:], batch[key][..., 3:])  # flange axes and hand joints untouched
+    # what the task depends on is unchanged: taxels relative to cloud points, the action relative to the state
+    rel = lambda b: b[TACTILE_POINTS][:, :, :1, :3] - b[POINT_CLOUD][:, :, :1, :3]  # noqa: E731
+    torch.testing.assert_close(rel(moved), rel(batch))
+    torch.testing.assert_close(moved[ACTION][..., :3] - moved[STATE][:, -1:, :3], batch[ACTION][..., :3] - batch[STATE][:, -1:, :3])
+    normalised = trainer.preprocessor(moved)  # the widened statistics hold the shifted flange positions
+    for key in (STATE, ACTION):
+        assert normalised[key][..., :2].abs().max() <= 1 + 1e-5
+
+
+def test_a_translation_augmented_flange_policy_trains_without_arm_joints_and_acts(demos, tmp_path):
+    data, _ = demos
+    settings = TINY | dict(flange_state_arm_joints=False, translation_augment_m=0.03)
+    trainer = Trainer(data, tmp_path / "run", "vision", settings, TrainConfig(steps=4, batch_size=8, checkpoint_every=4, holdout_episodes=1), "cpu")
+    assert trainer.policy_cfg.input_features[STATE].shape == (FLANGE_ACTION_DIM,)  # flange pose and hand joints
+    assert trainer.dataset.arrays[STATE].shape[1] == FLANGE_ACTION_DIM
+    trainer.run(progress=False)
+    assert np.isfinite(trainer.validation[-1]["flange_mm"])
+    [result] = run_episodes(tmp_path / "run" / "final", "ChipGrasp", 1, seed=1000, workers=1, progress=False, max_steps=12)
+    assert result.n_steps == 12
+    for bad in (dict(action_space="joints"), dict(flange_state_arm_joints=True), dict(translation_augment_m=-0.01)):
+        with pytest.raises(TrainingError, match="translation_augment_m"):
+            Trainer(data, tmp_path / "bad", "vision", settings | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
