@@ -27,7 +27,9 @@ How the hand took hold of blue (`grasp`): at the first step any part of the hand
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
 index/middle pads, horizontal; the squeeze centres the cube along it) and across it (what the
 squeeze cannot correct), the pinch point's horizontal speed then (closing while still moving),
-the pads' aperture; and the same offsets at the step blue first rises 2 cm. `--operator` rolls
+the pads' aperture; the same offsets at the step blue first rises 2 cm; and on the way down, the
+horizontal distance of the pinch point from blue's axis when it first comes within 80, 50 and
+25 mm above blue's centre (`descent_mm`: whether the descent corrects or drifts). `--operator` rolls
 the synthetic operators out (haptics on, as collected) on the same seeds and reports the same.
 """
 
@@ -44,6 +46,7 @@ CUBE_M = 0.05
 LIFT_M = 0.02
 HELD_M = 0.04
 """A cube whose centre is this close to the pinch point is in the hand."""
+DESCENT_HEIGHTS_MM = (80, 50, 25)
 
 
 def positions(states: np.ndarray) -> dict[str, np.ndarray]:
@@ -136,6 +139,9 @@ def grasp(frames: np.ndarray, dt_s: float) -> dict:
     out["touch_along_mm"], out["touch_across_mm"] = offsets(before)
     out["touch_speed_mm_s"] = round(float(speed) * 1e3, 1)
     out["touch_aperture_mm"] = round(float(np.linalg.norm(fingers[before] - thumb[before])) * 1e3, 1)
+    height, lateral = (pinch - blue)[: t0 + 1, 2], np.linalg.norm((pinch - blue)[: t0 + 1, :2], axis=1)
+    out["descent_mm"] = {f"{h}": round(float(lateral[np.flatnonzero(height < h * 1e-3)[0]]) * 1e3, 1)
+                         for h in DESCENT_HEIGHTS_MM if (height < h * 1e-3).any()}  # fmt: skip
     lifted = np.flatnonzero(blue[:, 2] > blue[0, 2] + LIFT_M)
     if len(lifted):
         out["lift_along_mm"], out["lift_across_mm"] = offsets(int(lifted[0]))
@@ -145,7 +151,10 @@ def grasp(frames: np.ndarray, dt_s: float) -> dict:
 def grasp_summary(rows: list[dict]) -> dict:
     """Medians over episodes of the absolute `grasp` offsets and the touch speed."""
     keys = ("touch_along_mm", "touch_across_mm", "touch_speed_mm_s", "touch_aperture_mm", "lift_along_mm", "lift_across_mm")
-    return {key: round(float(np.median([abs(r["grasp"][key]) for r in rows if key in r["grasp"]] or [np.nan])), 1) for key in keys}
+    out = {key: round(float(np.median([abs(r["grasp"][key]) for r in rows if key in r["grasp"]] or [np.nan])), 1) for key in keys}
+    descents = [r["grasp"].get("descent_mm", {}) for r in rows]
+    out["descent_mm"] = {f"{h}": round(float(np.median([d[f"{h}"] for d in descents if f"{h}" in d] or [np.nan])), 1) for h in DESCENT_HEIGHTS_MM}
+    return out
 
 
 def operator_episode(env, seed: int) -> tuple[np.ndarray, bool]:

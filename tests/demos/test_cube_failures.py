@@ -62,3 +62,5 @@ def test_the_operator_touches_blue_at_the_pinch_centre_and_a_shift_across_the_ax
     assert moved["touch_across_mm"] == pytest.approx(taken["touch_across_mm"] + 10.0, abs=0.15)
     assert moved["touch_along_mm"] == pytest.approx(taken["touch_along_mm"], abs=0.15)
     assert not script.grasp(np.zeros((5, 10)), dt_s)["touched"]
+    assert taken["descent_mm"]["80"] > taken["descent_mm"]["25"]  # the operator corrects on the way down
+    assert taken["descent_mm"]["25"] < 4
