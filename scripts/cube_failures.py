@@ -217,6 +217,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=5000)
     parser.add_argument("--blend-steps", type=int)
+    parser.add_argument("--episode-noise", action="store_true", help="every chunk of an episode sampled from the same noise (RolloutSettings)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     if args.demos is not None:
@@ -244,7 +245,7 @@ def main() -> None:
     from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
 
     torch.set_num_threads(1)
-    runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(blend_steps=args.blend_steps))
+    runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(blend_steps=args.blend_steps, episode_noise=args.episode_noise))
     env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
     dt_s = float(env.unwrapped.control_dt_s)
     grasp_frame = grasp_recorder(env)
@@ -272,6 +273,7 @@ def main() -> None:
     if args.json:
         command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"
         command += f" --blend-steps {args.blend_steps}" if args.blend_steps is not None else ""
+        command += " --episode-noise" if args.episode_noise else ""
         write_text_atomic(args.json, json.dumps({"command": command, **summary, "rows": rows}, indent=2) + "\n")
 
 

@@ -1,20 +1,20 @@
 """Translation augmentation: each training window's scene moved in the table plane.
 
-A policy trained on a hundred demonstrations sees each object at a hundred places, and maps them
-to where the hand must go by interpolating between those episodes: a cube between two training
-layouts gets a grasp between theirs, off its centre by a fraction of their spacing (centimetres).
-Moving the whole scene of a window by one shift d = (dx, dy, 0), drawn uniformly from [-r, r]^2,
+A hundred demonstrations show each object at a hundred places; a policy that maps them to where
+the hand must go by interpolating between those episodes places a cube between two training
+layouts between theirs. Moving the whole scene of a window by one shift d = (dx, dy, 0), drawn
+uniformly from [-r, r]^2,
 
     cloud points x -> x + d,   taxel positions -> + d,   flange positions p_t, a_t -> + d,
 
 keeps every relation the task depends on (cube to cube, hand to cube, pad to cube) and changes only
-where in the base frame it happens, so the demonstrations teach the same reach and place at every
-shifted place: what the hand must do becomes a function of where things are relative to each
-other. It is the scene a robot moved by d on its table would see: its own arm moves with it, so
-its joint angles are left out of the state (`flange_state_arm_joints: false`), as they would give
-the true place away. Rotations (flange axes), hand joints, colours and deformations are unchanged.
-Only with `action_space: flange`, whose actions are positions in the base frame (the world frame
-of the single-arm scene, the cloud's frame); joint targets do not move with the scene.
+where in the base frame it happens, so the demonstrations teach the same reach and place at
+places between their own. It is the scene a robot moved by d on its table would see: its own arm
+moves with it, so its joint angles are left out of the state (`flange_state_arm_joints: false`),
+as they would give the true place away. Rotations (flange axes), hand joints, colours and
+deformations are unchanged. Only with `action_space: flange`, whose actions are positions in the
+base frame (the world frame of the single-arm scene, the cloud's frame); joint targets do not
+move with the scene.
 """
 
 from __future__ import annotations

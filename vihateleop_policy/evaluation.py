@@ -70,9 +70,9 @@ def resolve(run: str | Path) -> tuple[Path, dict[str, Any]]:
     return checkpoint, config
 
 
-BEFORE_TOUCH_OFF = {"touch_off": False}
-"""What a report written before the ablation (and chunk blending) existed evaluated; a missing
-`blend_steps` reads as None, the checkpoint's own, as the settings' default."""
+BEFORE_TOUCH_OFF = {"touch_off": False, "episode_noise": False}
+"""What a report written before the ablation (and chunk blending, and episode noise) existed
+evaluated; a missing `blend_steps` reads as None, the checkpoint's own, as the settings' default."""
 
 
 def batch_size(workers: int, backend: str) -> int:
@@ -177,7 +177,7 @@ def evaluate(run: str | Path, task: str | None, episodes: int, seed: int, worker
 
 def rollout_settings(args: argparse.Namespace) -> RolloutSettings:
     return RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps, touch_off=args.touch_off,
-                           blend_steps=args.blend_steps)  # fmt: skip
+                           blend_steps=args.blend_steps, episode_noise=args.episode_noise)  # fmt: skip
 
 
 def _writable(folder: Path) -> None:
@@ -317,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--action-steps", type=int, help="actions executed per sampled chunk (default: the checkpoint's n_action_steps)")
     parser.add_argument("--blend-steps", type=int,
                         help="cross-fade each new chunk's first k actions from the last chunk's (default: the checkpoint's chunk_blend_steps)")
+    parser.add_argument("--episode-noise", action="store_true",
+                        help="sample every chunk of an episode from the same initial noise, drawn at its start (default: new noise per chunk)")
     parser.add_argument("--touch-off", action="store_true",
                         help="ablation: a visual-tactile policy's pads read no deformation at test time (its own ablation of touch)")
     parser.add_argument("--device", default="auto", help="where the policy runs: auto (a GPU if present; default), cpu, cuda, cuda:N")

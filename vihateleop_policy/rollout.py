@@ -76,17 +76,22 @@ class RolloutSettings:
         hand's kinematics give anyway): a visual-tactile policy's own ablation of touch.
     blend_steps: cross-fade each new chunk's first k actions from the last chunk's predictions
         (None: the checkpoint's `chunk_blend_steps`; 0 .. what a chunk predicts past its executed part).
+    episode_noise: sample every chunk of an episode from the same initial noise, drawn from its
+        stream at the episode's start, so that the sampler maps each observation to one chunk and
+        does not draw a new one of the demonstrations' variations (a new hover point, a new
+        timing) every chunk; False draws new noise for every chunk.
     """
 
     inference_steps: int | None = None
     action_steps: int | None = None
     touch_off: bool = False
     blend_steps: int | None = None
+    episode_noise: bool = False
 
     def as_report(self) -> dict[str, Any]:
         """The report fields that name these settings (`evaluation.finished_report` compares them)."""
         return {"inference_steps": self.inference_steps, "action_steps": self.action_steps, "touch_off": self.touch_off,
-                "blend_steps": self.blend_steps}  # fmt: skip
+                "blend_steps": self.blend_steps, "episode_noise": self.episode_noise}  # fmt: skip
 
 
 class PolicyRunner:
@@ -148,6 +153,7 @@ class PolicyRunner:
         if self.flange is not None:
             self.flange.reset()
         self._generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self._episode_noise = None
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Batched env observations (W, ...) -> joint targets (W, A) float32 (a flange-space policy's
@@ -163,7 +169,9 @@ class PolicyRunner:
         noise = None
         if not self.policy._queues["action"]:  # a new chunk will be sampled
             shape = (self.policy.config.horizon, self.policy.config.output_features["action"].shape[0])
-            noise = torch.stack([torch.randn(shape, generator=g) for g in self._generators])
+            if self._episode_noise is None or not self.settings.episode_noise:
+                self._episode_noise = torch.stack([torch.randn(shape, generator=g) for g in self._generators])
+            noise = self._episode_noise
         with torch.no_grad():
             action = self.post(self.policy.select_action(self.pre(batch), noise=noise)).cpu().numpy()
         if self.flange is not None:

@@ -82,6 +82,26 @@ def test_inference_overrides_change_how_often_chunks_are_sampled(runs):
         PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(action_steps=2, blend_steps=99))
 
 
+def test_episode_noise_samples_every_chunk_of_an_episode_from_the_same_noise(runs):
+    """Fed one observation again and again, a chunk per step and no blending: with episode noise
+    every chunk is the same, with new noise per chunk they differ; the next episode draws anew."""
+    from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
+
+    with gym.make(vihateleop_envs.env_id("ChipGrasp")) as env:
+        obs, _ = env.reset(seed=1000)
+    batch = {k: np.asarray(v)[None] for k, v in obs.items()}
+    firsts = {}
+    for episode_noise in (True, False):
+        runner = PolicyRunner(runs["vision"] / "final", 1, settings=RolloutSettings(action_steps=1, blend_steps=0, episode_noise=episode_noise))
+        runner.reset([1000])
+        actions = np.stack([runner.act(batch)[0] for _ in range(3)])
+        firsts[episode_noise] = actions[0]
+        assert np.array_equal(actions[0], actions[1]) == episode_noise and np.array_equal(actions[1], actions[2]) == episode_noise
+        runner.reset([1001])
+        assert not np.array_equal(runner.act(batch)[0], actions[0])  # another episode, another noise
+    np.testing.assert_array_equal(firsts[True], firsts[False])  # the first chunk's noise is the same draw
+
+
 def test_touch_off_is_the_policy_fed_taxels_without_deformation(runs):
     """The ablation equals the policy acting on the same observation with every deformation zeroed
     by hand, differs from it acting with touch, and leaves the env's observation untouched."""
