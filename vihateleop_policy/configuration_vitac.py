@@ -106,6 +106,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             taxels and the flange positions of state and action, by one shift drawn uniformly
             from [-r, r]^2 in the table plane (`augmentation.py`); flange actions without the arm
             joints in the state only. 0 trains on the scenes as recorded.
+        state_noise_std: training only: Gaussian noise of this standard deviation added to every
+            training sample's normalised state ([-1, 1] units), so that the policy cannot act on
+            its own proprioception alone and must read where things are from the cloud (the
+            "copycat" failure of behaviour cloning). 0: the state as recorded.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -157,6 +161,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     action_space: str = "joints"
     flange_state_arm_joints: bool = True
     translation_augment_m: float = 0.0
+    state_noise_std: float = 0.0
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -208,6 +213,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError(f"tactile_encoding must be one of {TACTILE_ENCODINGS}, got {self.tactile_encoding!r}")
         if self.action_space not in ACTION_SPACES:
             raise ValueError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
+        if not self.state_noise_std >= 0:
+            raise ValueError(f"state_noise_std must be >= 0, got {self.state_noise_std}")
         if self.translation_augment_m < 0:
             raise ValueError(f"translation_augment_m must be >= 0, got {self.translation_augment_m}")
         if self.translation_augment_m > 0 and (self.action_space != "flange" or self.flange_state_arm_joints or self.privileged_state):

@@ -316,6 +316,9 @@ class Trainer:
         if self.policy_cfg.translation_augment_m > 0:
             raw = shift_scene(raw, draw_shifts(len(indices), self.policy_cfg.translation_augment_m, self.generator))
         batch = self.preprocessor(raw)
+        if self.policy_cfg.state_noise_std > 0:
+            state = batch[STATE]
+            batch[STATE] = state + self.policy_cfg.state_noise_std * torch.randn(state.shape, generator=self.generator).to(state)
         self.policy.train()
         with torch.autocast(self.device.split(":")[0], dtype=torch.bfloat16, enabled=self.train_cfg.bf16):
             loss, _ = self.model(batch, generator=self.generator)

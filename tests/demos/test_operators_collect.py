@@ -4,6 +4,7 @@ episodes carrying the operator inputs and the haptic duties, replayable, with an
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -214,3 +215,25 @@ def test_a_grasp_spread_puts_the_held_cube_off_the_pinch_centre(tmp_path, capped
         collect("CubeStack", 1, tmp_path / "wide", source="operator", progress=False, grasp_spread_m=0.03)
     with pytest.raises(ConfigError, match="settings of the operator source"):
         collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, grasp_spread_m=0.01)
+
+
+def test_with_no_approach_offset_the_operator_hovers_over_the_grasp_point(tmp_path, capped):
+    capped["steps"] = 160  # 8 s: the blue cube reached and taken hold of
+
+    def lateral_at(out: Path, height_m: float) -> float:
+        """The pinch point's horizontal distance from blue's axis when it first comes within height_m above blue."""
+        state = read_episode(episode_path(out, 0)).arrays["observation.privileged_state"]
+        pinch, blue = state[:, 0:3], state[:, 10:13]
+        first = np.flatnonzero(pinch[:, 2] - blue[:, 2] < height_m)[0]
+        return float(np.linalg.norm((pinch - blue)[first, :2]))
+
+    summary = collect("CubeStack", 1, tmp_path / "direct", seed=3, source="operator", progress=False, approach_offset_m=0.0)
+    assert summary["approach_offset_m"] == 0.0
+    assert read_episode(episode_path(tmp_path / "direct", 0)).meta["source_config"]["config"]["approach_offset_m"] == 0.0
+    collect("CubeStack", 1, tmp_path / "default", seed=3, source="operator", progress=False)
+    # without the drawn offset only the operator's seeing and moving errors are left to correct
+    assert lateral_at(tmp_path / "direct", 0.08) < 0.01 < lateral_at(tmp_path / "default", 0.08)
+    with pytest.raises(ConfigError, match="approach-offset-mm must lie in"):
+        collect("CubeStack", 1, tmp_path / "far", source="operator", progress=False, approach_offset_m=0.05)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, approach_offset_m=0.0)

@@ -159,3 +159,19 @@ def test_a_translation_augmented_flange_policy_trains_without_arm_joints_and_act
     for bad in (dict(action_space="joints"), dict(flange_state_arm_joints=True), dict(translation_augment_m=-0.01)):
         with pytest.raises(TrainingError, match="translation_augment_m"):
             Trainer(data, tmp_path / "bad", "vision", settings | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
+
+
+def test_state_noise_is_training_only_and_reproducible(demos, tmp_path):
+    """Two runs with the same seed and state noise end with the same weights; a run without it
+    differs; a negative deviation is refused."""
+    data, _ = demos
+    train = TrainConfig(steps=3, batch_size=8, checkpoint_every=3, holdout_episodes=1)
+    weights = {}
+    for name, noise in (("a", 0.2), ("b", 0.2), ("none", 0.0)):
+        trainer = Trainer(data, tmp_path / name, "vision", TINY | dict(state_noise_std=noise), train, "cpu")
+        trainer.run(progress=False)
+        weights[name] = torch.cat([p.detach().flatten() for p in trainer.ema.parameters()])
+    torch.testing.assert_close(weights["a"], weights["b"], rtol=0, atol=0)
+    assert not torch.equal(weights["a"], weights["none"])
+    with pytest.raises(TrainingError, match="state_noise_std must be >= 0"):
+        Trainer(data, tmp_path / "bad", "vision", TINY | dict(state_noise_std=-0.1), train, "cpu")
