@@ -14,7 +14,8 @@ moves with it, so its joint angles are left out of the state (`flange_state_arm_
 as they would give the true place away. Rotations (flange axes), hand joints, colours and
 deformations are unchanged. Only with `action_space: flange`, whose actions are positions in the
 base frame (the world frame of the single-arm scene, the cloud's frame); joint targets do not
-move with the scene.
+move with the scene. On CubeStack (+-4 cm) it did not bring the policies' grasps closer to the
+cube's centre (results/benchmark/README.md, "How the policies take hold of the cube").
 """
 
 from __future__ import annotations
