@@ -22,11 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-BLUE_RGB = (0.15, 0.35, 0.85)
-"""blue_cube's flat colour in the cloud (`point_cloud.read_coloured`)."""
+from vihateleop_envs.tasks.cube_stack import COLOURS
+
+BLUE_RGB = COLOURS["blue"][:3]
+"""blue_cube's flat colour, which its points carry in the cloud (`point_cloud.read_coloured`)."""
 
 
-def descent_frames(env_state: np.ndarray, episode: np.ndarray) -> np.ndarray:
+def descent_frames(env_state: np.ndarray) -> np.ndarray:
     """Indices of the frames of the descent onto blue (module docstring), blue still on the table."""
     from vihateleop_policy.probe import privileged_layout
 
@@ -51,13 +53,11 @@ def main() -> None:
     from lerobot.policies.factory import make_pre_post_processors
 
     from vihateleop_envs.files import write_text_atomic
-    from vihateleop_policy.action_space import FlangeKinematics
     from vihateleop_policy.augmentation import shift_scene
     from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS
-    from vihateleop_policy.data import WindowDataset, WindowSpec
     from vihateleop_policy.evaluation import resolve
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
-    from vihateleop_policy.probe import privileged_layout
+    from vihateleop_policy.probe import policy_windows, privileged_layout
 
     torch.set_num_threads(1)
     checkpoint, config = resolve(args.policy)
@@ -68,14 +68,12 @@ def main() -> None:
     pre, post = make_pre_post_processors(c, pretrained_path=str(checkpoint))
     dataset = args.dataset or Path(config["dataset"])
     keys = (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB) + ((TACTILE_POINTS,) if c.reads_taxels else ())
-    data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
-                                             episode_start_keys=c.cloud_keys if c.scene_context else ()))  # fmt: skip
-    kinematics = FlangeKinematics()
-    data.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=c.flange_state_arm_joints))
-    frames = descent_frames(data.arrays[ENV_STATE], data.arrays["episode_index"])
+    data = policy_windows(c, dataset, keys)
+    frames = descent_frames(data.arrays[ENV_STATE])
     rng = np.random.default_rng(args.seed)
     frames = np.sort(rng.choice(frames, min(args.frames, len(frames)), replace=False))
     start, stop = c.n_obs_steps - 1, c.n_obs_steps - 1 + c.n_action_steps
+    blue_state = privileged_layout("CubeStack", "blue_cube")[0]
 
     def reach(batch: dict) -> np.ndarray:
         """Mean flange target position (B, 3) of the executed part of the chunk, from fixed noise."""
@@ -92,29 +90,30 @@ def main() -> None:
         out = dict(batch)
         if state:  # the privileged diagnostic's ground truth: blue's position in the environment state
             env_state = batch[ENV_STATE].clone()
-            env_state[..., privileged_layout("CubeStack", "blue_cube")[0]] += torch.tensor(shift, dtype=env_state.dtype)
+            env_state[..., blue_state] += torch.tensor(shift, dtype=env_state.dtype)
             return out | {ENV_STATE: env_state}
         pairs = [(POINT_CLOUD, POINT_RGB)] + ([(SCENE_CLOUD, SCENE_RGB)] if scene and SCENE_CLOUD in batch else [])
         for cloud, rgb in pairs:
-            blue = (batch[rgb] - torch.tensor(BLUE_RGB)).abs().max(dim=-1).values < 0.05
-            if cloud == POINT_CLOUD:
-                blue_points.append(float(blue[..., : c.num_visual_points].sum(-1).float().mean()))
             points = batch[cloud].clone()
-            points[blue] += torch.tensor(shift, dtype=points.dtype)
+            points[is_blue(batch[rgb])] += torch.tensor(shift, dtype=points.dtype)
             out[cloud] = points
         return out
 
+    def is_blue(rgb):
+        return (rgb - torch.tensor(BLUE_RGB)).abs().max(dim=-1).values < 0.05
+
+    cases = {"cloud": dict(scene=False), "cloud_and_scene": dict(scene=True), "everything": dict(scene=True, everything=True)}
+    if c.privileged_state:
+        cases["true_pose"] = dict(scene=False, state=True)
     ratios: dict[str, list[float]] = {}
     blue_points: list[float] = []
     for part in np.array_split(frames, max(1, len(frames) // 100)):
         batch = data.batch(part)
+        blue_points.append(float(is_blue(batch[POINT_RGB][..., : c.num_visual_points, :]).sum(-1).float().mean()))
         base = reach(batch)
         for axis in (0, 1):
             shift = np.zeros(3)
             shift[axis] = args.shift_mm * 1e-3
-            cases = {"cloud": dict(scene=False), "cloud_and_scene": dict(scene=True), "everything": dict(scene=True, everything=True)}
-            if c.privileged_state:
-                cases["true_pose"] = dict(scene=False, state=True)
             for case, how in cases.items():
                 ratios.setdefault(f"{'xy'[axis]}_{case}", []).extend(((reach(moved(batch, shift, **how)) - base)[:, axis] / shift[axis]).tolist())
     summary = {"policy": str(args.policy), "dataset": str(dataset), "frames": int(len(frames)), "shift_mm": args.shift_mm,

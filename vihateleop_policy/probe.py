@@ -167,6 +167,22 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
     return feature_sets
 
 
+def policy_windows(c, dataset: str | Path, keys: tuple[str, ...]):
+    """A dataset's `keys` as policy config `c` reads them (`WindowDataset`): its observation steps and
+    horizon, the episode's first cloud where it takes the scene context, and the flange state where
+    it acts in the flange space."""
+    from vihateleop_policy.data import WindowDataset, WindowSpec
+
+    data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
+                                             episode_start_keys=c.cloud_keys if c.scene_context else ()))  # fmt: skip
+    if c.action_space == "flange":
+        from vihateleop_policy.action_space import FlangeKinematics
+
+        kinematics = FlangeKinematics()
+        data.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=c.flange_state_arm_joints))
+    return data
+
+
 def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "tube", test_fraction: float = 0.2,
               max_frames: int = 4000, seed: int = 0, checkpoint: str | Path | None = None,
               near_goal_m: float = 0.02) -> dict[str, Any]:  # fmt: skip
@@ -175,7 +191,6 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     from lerobot.policies.factory import make_pre_post_processors
 
     import vihateleop_policy  # noqa: F401
-    from vihateleop_policy.data import WindowDataset, WindowSpec
     from vihateleop_policy.evaluation import resolve
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
 
@@ -192,14 +207,7 @@ def run_probe(run: str | Path, dataset: str | Path | None = None, body: str = "t
     recorded = json.loads(info.read_text())["features"]
     if ENV_STATE not in recorded:
         raise ValueError(f"{dataset} has no {ENV_STATE}: collect it again to record the ground truth")
-    keys = tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS) if k in recorded)
-    data = WindowDataset(dataset, WindowSpec(n_obs_steps=c.n_obs_steps, horizon=c.horizon, observation_keys=keys,
-                                             episode_start_keys=c.cloud_keys if c.scene_context else ()))  # fmt: skip
-    if c.action_space == "flange":
-        from vihateleop_policy.action_space import FlangeKinematics
-
-        kinematics = FlangeKinematics()
-        data.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=c.flange_state_arm_joints))
+    data = policy_windows(c, dataset, tuple(k for k in (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB, TACTILE_POINTS) if k in recorded))
     episode = data.arrays["episode_index"]
     where, goal = privileged_layout(config["task"], body)
     env_state = data.arrays[ENV_STATE]

@@ -24,7 +24,7 @@ def test_the_descent_frames_lie_above_blue_and_blue_is_found_by_its_colour(tmp_p
     collect("CubeStack", 1, tmp_path / "raw", seed=0, source="operator", progress=False)
     arrays = read_episode(episode_path(tmp_path / "raw", 0)).arrays
     state = arrays["observation.privileged_state"]
-    frames = script.descent_frames(state, np.zeros(len(state), int))
+    frames = script.descent_frames(state)
     assert 5 <= len(frames) < len(state) // 4  # a second or so of a 26 s episode
     pinch, blue = state[:, 0:3], state[:, privileged_layout("CubeStack", "blue_cube")[0]]
     above = (pinch - blue)[frames, 2]
