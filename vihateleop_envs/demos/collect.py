@@ -20,8 +20,7 @@ object sits off the pinch centre and their placing (which aims the object, as se
 target) makes up for it: demonstrations whose placing depends on where the object is in the hand.
 `--approach-offset-mm D` sets how far off the pre-grasp point the operators hover before they look
 and correct (uniform in +-D per axis, `OperatorConfig.approach_offset_m`; default 10): at 0 only
-their seeing and moving errors are left to correct (CubeStack seeds 3 and 4, 8 cm above the cube:
-9-11 mm off its axis, against 11-15 mm at the default).
+their seeing and moving errors are left to correct.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
