@@ -110,6 +110,13 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             training sample's normalised state ([-1, 1] units), so that the policy cannot act on
             its own proprioception alone and must read where things are from the cloud (the
             "copycat" failure of behaviour cloning). 0: the state as recorded.
+        object_anchor_colours: with flange actions, the RGB colours ([0, 1]) of the objects whose
+            observed centroid the flange positions of state and action are taken relative to, the
+            resting one nearest the pinch point at each chunk (`anchors.py`); the state gains the
+            anchor's one-hot colour. Needs point_colour, scene_context (the objects' starting
+            heights) and n_obs_steps 1. None: positions in the base frame.
+        object_anchor_reference_m: the pinch point's offset from the flange in the flange frame (m),
+            whose nearest object is the anchor.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -162,6 +169,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     flange_state_arm_joints: bool = True
     translation_augment_m: float = 0.0
     state_noise_std: float = 0.0
+    object_anchor_colours: list[list[float]] | None = None
+    object_anchor_reference_m: list[float] = field(default_factory=lambda: [0.023, -0.032, 0.155])
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -221,6 +230,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("translation_augment_m moves the scene and the flange with it: it needs action_space 'flange' "
                              "with flange_state_arm_joints false (the arm's joints would give the true place away) "
                              "and no privileged_state")  # fmt: skip
+        if self.object_anchor_colours is not None:
+            if self.action_space != "flange" or self.n_obs_steps != 1 or not self.point_colour or not self.scene_context:
+                raise ValueError("object_anchor_colours takes flange positions relative to objects found by colour: it needs "
+                                 "action_space 'flange', n_obs_steps 1, point_colour and scene_context")  # fmt: skip
+            self.anchor_rule  # noqa: B018  (validates the colours and the reference)
         if self.min_max_floor < 0:
             raise ValueError(f"min_max_floor must be >= 0, got {self.min_max_floor}")
         if self.prediction_type not in ("epsilon", "sample"):
@@ -282,6 +296,16 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     @property
     def uses_contact_features(self) -> bool:
         return self.uses_tactile and "contact" in self.tactile_encoding
+
+    @property
+    def anchor_rule(self):
+        """The `anchors.AnchorRule` of `object_anchor_colours`, or None."""
+        if self.object_anchor_colours is None:
+            return None
+        from vihateleop_policy.anchors import AnchorRule
+
+        return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
+                          tuple(float(v) for v in self.object_anchor_reference_m))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:
@@ -346,10 +370,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
 def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False, point_colour: bool = False,
                     hand_frame_points: bool = False, action_space: str = "joints",
-                    flange_state_arm_joints: bool = True) -> tuple[dict, dict]:  # fmt: skip
+                    flange_state_arm_joints: bool = True, anchor_objects: int = 0) -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
     (with the cloud's colours, the taxels' positions for `hand_frame_points`, the ground-truth
-    environment state for the privileged diagnostic, and the state and action of `action_space`)."""
+    environment state for the privileged diagnostic, and the state and action of `action_space`,
+    the state with `anchor_objects` one-hot columns more where its positions are object-anchored)."""
     from lerobot.configs.types import PolicyFeature
 
     taxels = modality == "visual_tactile" or hand_frame_points
@@ -368,6 +393,7 @@ def policy_features(dataset_features: dict, modality: str, privileged_state: boo
         if outputs[ACTION].shape != (JOINTS,):
             raise KeyError(f"the flange action space is for one FR3 + LEAP arm-hand ({JOINTS} joint targets); "
                            f"this dataset's actions are {outputs[ACTION].shape}")  # fmt: skip
-        inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(FLANGE_STATE_DIM if flange_state_arm_joints else FLANGE_ACTION_DIM,))
+        state_dim = (FLANGE_STATE_DIM if flange_state_arm_joints else FLANGE_ACTION_DIM) + anchor_objects
+        inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
         outputs[ACTION] = PolicyFeature(type=FeatureType.ACTION, shape=(FLANGE_ACTION_DIM,))
     return inputs, outputs

@@ -141,6 +141,10 @@ class PolicyRunner:
             from vihateleop_policy.action_space import FlangeActionDecoder
 
             self.flange = FlangeActionDecoder(batch_size)
+        self.anchors = c.anchor_rule
+        if self.anchors is not None:  # min-max normalised positions: an anchor moved by d moves them by 2 d / range
+            stats = next(step for step in self.post.steps if hasattr(step, "_tensor_stats"))._tensor_stats["action"]
+            self._position_range = (stats["max"] - stats["min"])[:3].cpu().numpy()
 
     @property
     def modality(self) -> str:
@@ -154,20 +158,25 @@ class PolicyRunner:
             self.flange.reset()
         self._generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
         self._episode_noise = None
+        self._start_cloud = None
+        self._anchor = None
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Batched env observations (W, ...) -> joint targets (W, A) float32 (a flange-space policy's
         actions through its `FlangeActionDecoder`)."""
         batch = {key: torch.as_tensor(np.asarray(observation[env_key]), dtype=torch.float32) for env_key, key in self.keys.items()}
+        new_chunk = not self.policy._queues["action"]
         if self.flange is not None:
             state = self.flange.kinematics.state(observation["agent_pos"], arm_joints=self.policy.config.flange_state_arm_joints)
+            if self.anchors is not None:
+                state = self._anchored_state(observation, state, new_chunk)
             batch["observation.state"] = torch.as_tensor(state, dtype=torch.float32)
         if self.settings.touch_off:  # a copy: as_tensor shares the env's observation arrays
             taxels = batch["observation.tactile_points"].clone()
             taxels[..., 3] = 0.0
             batch["observation.tactile_points"] = taxels
         noise = None
-        if not self.policy._queues["action"]:  # a new chunk will be sampled
+        if new_chunk:
             shape = (self.policy.config.horizon, self.policy.config.output_features["action"].shape[0])
             if self._episode_noise is None or not self.settings.episode_noise:
                 self._episode_noise = torch.stack([torch.randn(shape, generator=g) for g in self._generators])
@@ -175,8 +184,29 @@ class PolicyRunner:
         with torch.no_grad():
             action = self.post(self.policy.select_action(self.pre(batch), noise=noise)).cpu().numpy()
         if self.flange is not None:
+            if self.anchors is not None:
+                action[:, :3] += self._anchor
             action = self.flange.decode(action, observation["agent_pos"])
         return action.astype(np.float32)
+
+    def _anchored_state(self, observation: dict[str, np.ndarray], state: np.ndarray, new_chunk: bool) -> np.ndarray:
+        """The flange state relative to the anchor of the current chunk, its one-hot colour appended;
+        at a new chunk the anchor is chosen anew (`anchors.choose_anchors`) and the last chunk's
+        unexecuted predictions, which the new chunk is blended from, are moved to its terms."""
+        from vihateleop_policy.anchors import anchor_window, choose_anchors
+
+        cloud, rgb = np.asarray(observation["point_cloud"]), np.asarray(observation["point_cloud_rgb"])
+        if self._start_cloud is None:
+            self._start_cloud = (cloud.copy(), rgb.copy())
+        if new_chunk:
+            anchor, self._onehot = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors)
+            if self._anchor is not None:
+                delta = np.zeros((len(anchor), self.policy.config.output_features["action"].shape[0]))
+                delta[:, :3] = 2 * (self._anchor - anchor) / self._position_range
+                self.policy.shift_pending(torch.as_tensor(delta, dtype=torch.float32))
+            self._anchor = anchor
+        anchored, _ = anchor_window(state[:, None], np.zeros((len(state), 1, 3)), self._anchor, self._onehot)
+        return anchored[:, 0]
 
 
 def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:

@@ -44,6 +44,7 @@ from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.action_space import FlangeKinematics
+from vihateleop_policy.anchors import anchor_batch, anchored_statistics
 from vihateleop_policy.augmentation import draw_shifts, shift_scene, widen_positions
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
 from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
@@ -178,7 +179,8 @@ class Trainer:
             inputs, outputs = policy_features(meta.features, modality, bool(overrides.get("privileged_state")),
                                               bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")),
                                               overrides.get("action_space", "joints"),
-                                              bool(overrides.get("flange_state_arm_joints", True)))  # fmt: skip
+                                              bool(overrides.get("flange_state_arm_joints", True)),
+                                              len(overrides.get("object_anchor_colours") or ()))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg
@@ -227,6 +229,9 @@ class Trainer:
         for k in recomputed:  # columns in the policy's own terms: their statistics from the columns themselves
             column = self.dataset.arrays[k].astype(np.float64)
             stats[k] = {s: torch.as_tensor(getattr(column, s)(axis=0), dtype=torch.float32) for s in ("min", "max", "mean", "std")}
+        rule = self.policy_cfg.anchor_rule
+        if rule is not None:  # positions relative to each window's anchor: statistics of the anchored windows
+            stats.update(anchored_statistics(self.dataset, self.train_frames, rule))
         if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]
             stats = widen_positions(stats, (STATE, ACTION), self.policy_cfg.translation_augment_m)
         stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
@@ -315,6 +320,8 @@ class Trainer:
         raw = self.dataset.batch(indices)
         if self.policy_cfg.translation_augment_m > 0:
             raw = shift_scene(raw, draw_shifts(len(indices), self.policy_cfg.translation_augment_m, self.generator))
+        if self.policy_cfg.anchor_rule is not None:
+            raw, _ = anchor_batch(raw, self.policy_cfg.anchor_rule)
         batch = self.preprocessor(raw)
         if self.policy_cfg.state_noise_std > 0:
             state = batch[STATE]
@@ -373,8 +380,10 @@ class Trainer:
     def validate(self) -> dict[str, float]:
         """Open-loop error of the EMA policy on the held-out frames (`validation.py`), logged."""
         self.ema.eval()
-        row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, self.dataset.batch(self.holdout),
-                                                    seed=self.train_cfg.seed)  # fmt: skip
+        batch = self.dataset.batch(self.holdout)
+        if self.policy_cfg.anchor_rule is not None:  # errors of anchored positions are those of the positions
+            batch, _ = anchor_batch(batch, self.policy_cfg.anchor_rule)
+        row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, batch, seed=self.train_cfg.seed)
         self.validation.append(row)
         logger.info("step %d: held-out open-loop error %s", self.step, describe_validation(row))
         return row

@@ -1,0 +1,152 @@
+"""Object anchors: a flange policy's positions relative to the object the hand is going to.
+
+A flange policy that predicts where the flange must be in the base frame can fit its
+demonstrations by continuing the hand's own motion, and then it reaches for where the cube
+usually is rather than where it is (on CubeStack a 10 mm move of the cube moved the predicted
+reach by 0.03-0.05 of that). Expressed relative to the object it approaches, the same targets
+make following the object the default: the network predicts the hand's offset from it, and the
+observed object adds its position back.
+
+The objects are the point cloud's colour groups (`object_centroids`): points within `tolerance` of
+colour k (RGB in [0, 1], Euclidean) belong to object k, whose centroid c_k is the mean of their
+positions (m, the cloud's frame, which is the arm's base frame). At each observation the anchor is
+the resting object nearest the pinch point in the table plane (`choose_anchors`):
+
+    r = p + R o                                    (the pinch point: flange p, R; o in the flange frame)
+    resting(k) = n_k >= min_points  and  c_k,z <= c0_k,z + lift_m     (c0: centroid at the episode's start)
+    anchor = argmin_{k resting} |(c_k - r)_xy|
+
+so that it is the cube to take hold of while the hand approaches it, and the cube to set the held
+one on (a held cube has left its resting height, as has one already stacked, whose support then
+takes its place, within the stacking tolerance). With no resting object visible it is the nearest
+visible one; with none visible, the origin. The window's flange positions become
+
+    p_t -> p_t - c,   a_{t+k} -> a_{t+k} - c   (every action of the chunk, one anchor: the last observation's)
+
+and the state gains the anchor's one-hot colour (K,) (zeros for the origin), so the network knows
+which object the offsets are from. At rollout the runner chooses the anchor at every new chunk the
+same way and adds it back to the chunk's positions (`PolicyRunner`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vihateleop_policy.action_space import rotation_from_6d
+
+
+@dataclass(frozen=True)
+class AnchorRule:
+    """How the anchor is chosen (module docstring): the objects' colours, the pinch point's offset
+    o in the flange frame (m), the colour tolerance, the fewest points that make an object visible,
+    and the rise above its starting height (m) that makes it no longer resting."""
+
+    colours: tuple[tuple[float, float, float], ...]
+    reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
+    tolerance: float = 0.05
+    min_points: int = 3
+    lift_m: float = 0.015
+
+    def __post_init__(self) -> None:
+        if not self.colours or any(len(c) != 3 for c in self.colours):
+            raise ValueError(f"anchor colours must be a non-empty list of RGB triples, got {self.colours}")
+        if len(self.reference_m) != 3:
+            raise ValueError(f"anchor reference_m must be an offset (x, y, z) in the flange frame, got {self.reference_m}")
+        if not (self.tolerance > 0 and self.min_points >= 1 and self.lift_m > 0):
+            raise ValueError(f"anchor tolerance, min_points and lift_m must be positive, got {self.tolerance}, "
+                             f"{self.min_points}, {self.lift_m}")  # fmt: skip
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.colours)
+
+
+def object_centroids(points: np.ndarray, rgb: np.ndarray, rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:
+    """Clouds (B, N, 3) and their colours (B, N, 3) -> each object's centroid (B, K, 3) (NaN where
+    it has no point) and point count (B, K)."""
+    colours = np.asarray(rule.colours, dtype=float)
+    member = np.linalg.norm(rgb[:, :, None, :] - colours[None, None], axis=-1) < rule.tolerance  # (B, N, K)
+    counts = member.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroids = np.einsum("bnk,bnd->bkd", member, points.astype(float)) / counts[..., None]
+    return centroids, counts
+
+
+def pinch_reference(flange_pose: np.ndarray, rule: AnchorRule) -> np.ndarray:
+    """Flange poses [p, R e_x, R e_y] (B, >=9) -> the pinch point's estimate p + R o (B, 3)."""
+    R = rotation_from_6d(flange_pose[:, 3:9])
+    return flange_pose[:, :3] + R @ np.asarray(rule.reference_m, dtype=float)
+
+
+def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray, start_rgb: np.ndarray,
+                   flange_pose: np.ndarray, rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The anchor of each observation (module docstring): clouds and colours now (B, N, 3) and at
+    the episode's start (B, N, 3), flange poses (B, >=9) -> anchor positions (B, 3) and one-hot
+    colours (B, K)."""
+    centroids, counts = object_centroids(points, rgb, rule)
+    start, start_counts = object_centroids(start_points, start_rgb, rule)
+    visible = counts >= rule.min_points
+    start_z = np.where(start_counts >= rule.min_points, start[..., 2], np.inf)
+    resting = visible & (centroids[..., 2] <= start_z + rule.lift_m)
+    reference = pinch_reference(flange_pose, rule)
+    distance = np.linalg.norm(np.nan_to_num(centroids[..., :2]) - reference[:, None, :2], axis=-1)
+    candidates = np.where(resting.any(axis=1, keepdims=True), resting, visible)
+    chosen = np.argmin(np.where(candidates, distance, np.inf), axis=1)
+    found = candidates.any(axis=1)
+    rows = np.arange(len(points))
+    anchor = np.where(found[:, None], np.nan_to_num(centroids[rows, chosen]), 0.0)
+    onehot = np.zeros((len(points), rule.n_objects))
+    onehot[rows[found], chosen[found]] = 1.0
+    return anchor, onehot
+
+
+def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, onehot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flange-space windows, states (B, T, S) and actions (B, H, A), in the anchor's terms: positions
+    (columns 0-2) minus the anchor (B, 3), the one-hot colour (B, K) appended to every state."""
+    state = state.copy()
+    action = action.copy()
+    state[..., :3] -= anchor[:, None, :]
+    action[..., :3] -= anchor[:, None, :]
+    onehot = np.broadcast_to(onehot[:, None, :], (*state.shape[:2], onehot.shape[1]))
+    return np.concatenate([state, onehot.astype(state.dtype)], axis=-1), action
+
+
+def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:
+    """A copy of a raw (unnormalised) flange-space batch of windows (torch tensors) in its anchors'
+    terms, and the anchors (B, 3): each window's anchor chosen from its last observation's cloud
+    and the episode's first (`.episode_start`), its state and action positions taken relative to
+    it, its state given the one-hot colour (`anchor_window`)."""
+    import torch
+
+    from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE
+
+    state = batch[STATE].numpy()
+    anchor, onehot = choose_anchors(batch[POINT_CLOUD][:, -1].numpy(), batch[POINT_RGB][:, -1].numpy(),
+                                    batch[SCENE_CLOUD].numpy(), batch[SCENE_RGB].numpy(), state[:, -1], rule)  # fmt: skip
+    state, action = anchor_window(state, batch[ACTION].numpy(), anchor, onehot)
+    return {**batch, STATE: torch.from_numpy(state), ACTION: torch.from_numpy(action)}, anchor
+
+
+def anchored_statistics(dataset, frames: np.ndarray, rule: AnchorRule, chunk: int = 2048) -> dict:
+    """Min, max, mean and std of the anchored state (S + K,) and action (A,) over the windows of
+    `frames` of a flange-space `WindowDataset`: the statistics the policy normalises by."""
+    import torch
+
+    from vihateleop_policy.configuration_vitac import ACTION, STATE
+
+    sums: dict[str, list] = {STATE: [], ACTION: []}
+    for start in range(0, len(frames), chunk):
+        batch, _ = anchor_batch(dataset.batch(frames[start : start + chunk]), rule)
+        for key in sums:
+            rows = batch[key].numpy().reshape(-1, batch[key].shape[-1]).astype(np.float64)
+            sums[key].append((rows.min(0), rows.max(0), rows.sum(0), (rows**2).sum(0), len(rows)))
+    out = {}
+    for key, parts in sums.items():
+        n = sum(p[4] for p in parts)
+        mean = sum(p[2] for p in parts) / n
+        std = np.sqrt(np.maximum(sum(p[3] for p in parts) / n - mean**2, 0.0))
+        stats = {"min": np.min([p[0] for p in parts], axis=0), "max": np.max([p[1] for p in parts], axis=0), "mean": mean, "std": std}
+        out[key] = {s: torch.as_tensor(v, dtype=torch.float32) for s, v in stats.items()}
+    return out
