@@ -10,7 +10,8 @@ position in it; and, as a check, everything: cloud, scene, taxels and the flange
 scene moved, which the reach should follow whole), and the policy's chunk is sampled from the same noise with and
 without the move. Reported per case: the executed part's flange target displacement along the
 shift as a fraction of it (1: the reach follows the cube as the operators' does; 0: it ignores
-where the cube is), the median over frames. Blue's points are found by their colour
+where the cube is), the median over frames. An object-anchored policy's positions are taken from
+the cube its rule picks in the moved cloud, as at rollout (`vihateleop_policy/anchors.py`). Blue's points are found by their colour
 (`blue_points_seen`: how many of them, on average, are among the points the policy reads).
 """
 
@@ -53,6 +54,7 @@ def main() -> None:
     from lerobot.policies.factory import make_pre_post_processors
 
     from vihateleop_envs.files import write_text_atomic
+    from vihateleop_policy.anchors import anchor_batch
     from vihateleop_policy.augmentation import shift_scene
     from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS
     from vihateleop_policy.evaluation import resolve
@@ -78,11 +80,14 @@ def main() -> None:
     def reach(batch: dict) -> np.ndarray:
         """Mean flange target position (B, 3) of the executed part of the chunk, from fixed noise."""
         B = len(batch[STATE])
+        anchor = np.zeros((B, 3))
+        if c.anchor_rule is not None:  # positions relative to the cube chosen from this (moved) cloud
+            batch, anchor = anchor_batch(batch, c.anchor_rule)
         noise = torch.randn((B, c.horizon, c.output_features["action"].shape[0]), generator=torch.Generator().manual_seed(1))
         with torch.no_grad():
             chunk = policy.model.sample(pre({k: v for k, v in batch.items() if k in c.batch_keys}), noise)
         actions = post(chunk[:, start:stop].reshape(-1, chunk.shape[-1])).reshape(B, stop - start, -1)
-        return actions[..., :3].mean(dim=1).numpy()
+        return actions[..., :3].mean(dim=1).numpy() + anchor
 
     def moved(batch: dict, shift: np.ndarray, scene: bool, state: bool = False, everything: bool = False) -> dict:
         if everything:  # hand, cubes and flange state alike: the scene moved, as translation augmentation moves it

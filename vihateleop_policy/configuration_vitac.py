@@ -116,7 +116,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             anchor's one-hot colour. Needs point_colour, scene_context (the objects' starting
             heights) and n_obs_steps 1. None: positions in the base frame.
         object_anchor_reference_m: the pinch point's offset from the flange in the flange frame (m),
-            whose nearest object is the anchor.
+            whose nearest object is the anchor (the default: the mean over the CubeStack
+            operators' demonstrations; it varies by 1-2 cm (standard deviation) as the fingers move).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.

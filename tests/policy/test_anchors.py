@@ -1,0 +1,110 @@
+"""Object anchors: the cube each observation's positions are taken from on real CubeStack operator
+episodes (full teleop stack), the windows in its terms, an anchored policy trained and rolled out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.convert import convert
+from vihateleop_envs.demos.format import episode_path, read_episode
+from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
+from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FlangeKinematics
+from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchor_window, choose_anchors, object_centroids
+from vihateleop_policy.configuration_vitac import ACTION, STATE
+from vihateleop_policy.probe import privileged_layout
+from vihateleop_policy.rollout import run_episodes
+from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
+
+pytestmark = pytest.mark.slow
+RULE = AnchorRule(tuple(COLOURS[name][:3] for name in CUBES))
+TINY = dict(point_encoder_dims=(16,), point_feature_dim=16, state_feature_dim=8, down_dims=(16, 32), kernel_size=3, n_groups=4,
+            diffusion_step_embed_dim=16, num_visual_points=64, action_space="flange", flange_state_arm_joints=False,
+            point_colour=True, scene_context=True, n_obs_steps=1, horizon=8, n_action_steps=4,
+            object_anchor_colours=[list(COLOURS[name][:3]) for name in CUBES])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cube_demos(tmp_path_factory):
+    """Two real CubeStack operator demonstrations, raw and as a LeRobot dataset."""
+    root = tmp_path_factory.mktemp("anchors")
+    collect("CubeStack", 2, root / "raw", seed=0, source="operator", progress=False)
+    convert(root / "raw", root / "data", progress=False)
+    return root
+
+
+def test_the_anchor_is_the_cube_approached_then_the_cube_it_is_set_on(cube_demos):
+    arrays = read_episode(episode_path(cube_demos / "raw", 0)).arrays
+    truth = arrays["observation.privileged_state"]
+    pinch = truth[:, 0:3]
+    centre = {name: truth[:, privileged_layout("CubeStack", f"{name}_cube")[0]] for name in CUBES}
+    cloud, rgb = arrays["observation.point_cloud"], arrays["observation.point_cloud_rgb"]
+    T = len(cloud)
+    centroids, counts = object_centroids(cloud[:1], rgb[:1], RULE)
+    for k, name in enumerate(CUBES):  # each cube's visible faces: their centroid lies on the cube, near its centre
+        assert counts[0, k] > 50
+        assert np.linalg.norm(centroids[0, k] - centre[name][0]) < 0.02
+    flange = FlangeKinematics().state(arrays["observation.agent_pos"].astype(float), arm_joints=False)
+    anchor, onehot = choose_anchors(cloud, rgb, np.repeat(cloud[:1], T, 0), np.repeat(rgb[:1], T, 0), flange, RULE)
+    assert np.all(onehot.sum(1) == 1)
+    chosen = onehot.argmax(1)
+    blue, red = CUBES.index("blue"), CUBES.index("red")
+    descending = (np.linalg.norm((pinch - centre["blue"])[:, :2], axis=1) < 0.04) & (centre["blue"][:, 2] < 0.03)
+    descending &= (pinch - centre["blue"])[:, 2] < 0.08
+    assert descending.sum() > 5 and np.all(chosen[descending] == blue)  # the cube to take hold of
+    assert np.linalg.norm((anchor - centre["blue"])[descending, :2], axis=1).max() < 0.02
+    carried = (centre["blue"][:, 2] > 0.045) & (np.linalg.norm(pinch - centre["blue"], axis=1) < 0.03)
+    over_red = carried & (np.linalg.norm((centre["blue"] - centre["red"])[:, :2], axis=1) < 0.03)
+    assert over_red.sum() > 5 and np.all(chosen[over_red] == red)  # the cube to set it on, not the one held
+
+
+def test_the_rule_skips_lifted_objects_and_windows_add_back_to_the_positions():
+    """Synthetic clouds: a lifted nearer object yields to a resting farther one; none visible gives
+    the origin; anchored windows plus the anchor are the windows."""
+    rule = AnchorRule(((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)), reference_m=(0.0, 0.0, 0.0))
+    red, blue = np.array([0.5, 0.0, 0.03]), np.array([0.6, 0.0, 0.03])
+    start = np.concatenate([np.repeat(red[None], 5, 0), np.repeat(blue[None], 5, 0)])[None]
+    colours = np.concatenate([np.tile([1.0, 0, 0], (5, 1)), np.tile([0, 0, 1.0], (5, 1))])[None]
+    flange = np.zeros((1, 9))
+    flange[0, :3], flange[0, 3], flange[0, 7] = [0.51, 0.0, 0.3], 1.0, 1.0  # identity rotation, over red
+    anchor, onehot = choose_anchors(start, colours, start, colours, flange, rule)
+    np.testing.assert_allclose(anchor[0], red)
+    np.testing.assert_array_equal(onehot[0], [1, 0])
+    lifted = start.copy()
+    lifted[0, :5, 2] += 0.03  # red held 3 cm up
+    anchor, onehot = choose_anchors(lifted, colours, start, colours, flange, rule)
+    np.testing.assert_allclose(anchor[0], blue)
+    grey = np.full_like(colours, 0.5)
+    anchor, onehot = choose_anchors(start, grey, start, grey, flange, rule)
+    np.testing.assert_array_equal(anchor[0], 0.0)
+    np.testing.assert_array_equal(onehot[0], [0, 0])
+    state, action = np.random.default_rng(0).normal(size=(1, 2, 25)), np.random.default_rng(1).normal(size=(1, 8, 25))
+    a_state, a_action = anchor_window(state, action, blue[None], np.array([[0.0, 1.0]]))
+    np.testing.assert_allclose(a_state[..., :3] + blue, state[..., :3])
+    np.testing.assert_allclose(a_action[..., :3] + blue, action[..., :3])
+    np.testing.assert_array_equal(a_state[..., 3:25], state[..., 3:])
+    np.testing.assert_array_equal(a_action[..., 3:], action[..., 3:])
+    np.testing.assert_array_equal(a_state[..., 25:], [[[0, 1], [0, 1]]])
+    with pytest.raises(ValueError, match="RGB triples"):
+        AnchorRule(((1.0, 0.0),))
+
+
+def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_demos, tmp_path):
+    train = TrainConfig(steps=4, batch_size=8, checkpoint_every=4, log_every=2, holdout_episodes=1)
+    trainer = Trainer(cube_demos / "data", tmp_path / "run", "vision", TINY, train, "cpu")
+    assert trainer.policy_cfg.input_features[STATE].shape == (FLANGE_ACTION_DIM + len(CUBES),)
+    batch, anchor = anchor_batch(trainer.dataset.batch(trainer.train_frames[::7]), trainer.policy_cfg.anchor_rule)
+    raw = trainer.dataset.batch(trainer.train_frames[::7])
+    torch.testing.assert_close(batch[ACTION][..., :3] + torch.from_numpy(anchor).float()[:, None], raw[ACTION][..., :3])
+    normalised = trainer.preprocessor(batch)
+    for key in (STATE, ACTION):  # the statistics are the anchored windows'
+        assert normalised[key].abs().max() <= 1 + 1e-5
+    trainer.run(progress=False)
+    assert np.isfinite(trainer.validation[-1]["flange_mm"])
+    [result] = run_episodes(tmp_path / "run" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
+    assert result.n_steps == 24  # six chunks, each anchored anew
+    for bad in (dict(action_space="joints"), dict(n_obs_steps=2, horizon=8), dict(scene_context=False)):
+        with pytest.raises(TrainingError, match="object_anchor_colours"):
+            Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
