@@ -24,7 +24,10 @@ visible one; with none visible, the origin. The window's flange positions become
     p_t -> p_t - c,   a_{t+k} -> a_{t+k} - c   (every action of the chunk, one anchor: the last observation's)
 
 and the state gains the anchor's one-hot colour (K,) (zeros for the origin), so the network knows
-which object the offsets are from. At rollout the runner chooses the anchor at every new chunk the
+which object the offsets are from, and with `offsets` every object's centroid relative to it,
+c_k - c (K x 3, zeros for objects not visible): where the other objects are (the cube to set the
+held one on, while another is nearer) and where the held one is (its offset from the hand, which
+the place must make up for), as numbers instead of points to find. At rollout the runner chooses the anchor at every new chunk the
 same way and adds it back to the chunk's positions (`PolicyRunner`).
 """
 
@@ -41,13 +44,15 @@ from vihateleop_policy.action_space import rotation_from_6d
 class AnchorRule:
     """How the anchor is chosen (module docstring): the objects' colours, the pinch point's offset
     o in the flange frame (m), the colour tolerance, the fewest points that make an object visible,
-    and the rise above its starting height (m) that makes it no longer resting."""
+    the rise above its starting height (m) that makes it no longer resting, and whether the state
+    gains every object's offset from the anchor."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
     tolerance: float = 0.05
     min_points: int = 3
     lift_m: float = 0.015
+    offsets: bool = False
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -61,6 +66,11 @@ class AnchorRule:
     @property
     def n_objects(self) -> int:
         return len(self.colours)
+
+    @property
+    def n_features(self) -> int:
+        """The state columns the anchor adds: its one-hot colour and, with `offsets`, the objects' offsets."""
+        return self.n_objects * (4 if self.offsets else 1)
 
 
 def object_centroids(points: np.ndarray, rgb: np.ndarray, rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:
@@ -83,8 +93,9 @@ def pinch_reference(flange_pose: np.ndarray, rule: AnchorRule) -> np.ndarray:
 def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray, start_rgb: np.ndarray,
                    flange_pose: np.ndarray, rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The anchor of each observation (module docstring): clouds and colours now (B, N, 3) and at
-    the episode's start (B, N, 3), flange poses (B, >=9) -> anchor positions (B, 3) and one-hot
-    colours (B, K)."""
+    the episode's start (B, N, 3), flange poses (B, >=9) -> anchor positions (B, 3) and the state
+    columns it adds (B, `rule.n_features`): one-hot colour, then with `rule.offsets` the objects'
+    offsets from the anchor."""
     centroids, counts = object_centroids(points, rgb, rule)
     start, start_counts = object_centroids(start_points, start_rgb, rule)
     visible = counts >= rule.min_points
@@ -99,38 +110,41 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     anchor = np.where(found[:, None], np.nan_to_num(centroids[rows, chosen]), 0.0)
     onehot = np.zeros((len(points), rule.n_objects))
     onehot[rows[found], chosen[found]] = 1.0
-    return anchor, onehot
+    if not rule.offsets:
+        return anchor, onehot
+    offsets = np.where(visible[..., None], np.nan_to_num(centroids) - anchor[:, None, :], 0.0)
+    return anchor, np.concatenate([onehot, offsets.reshape(len(points), -1)], axis=1)
 
 
-def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, onehot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Flange-space windows, states (B, T, S) and actions (B, H, A), in the anchor's terms: positions
-    (columns 0-2) minus the anchor (B, 3), the one-hot colour (B, K) appended to every state."""
+    (columns 0-2) minus the anchor (B, 3), its state columns (B, F) appended to every state."""
     state = state.copy()
     action = action.copy()
     state[..., :3] -= anchor[:, None, :]
     action[..., :3] -= anchor[:, None, :]
-    onehot = np.broadcast_to(onehot[:, None, :], (*state.shape[:2], onehot.shape[1]))
-    return np.concatenate([state, onehot.astype(state.dtype)], axis=-1), action
+    features = np.broadcast_to(features[:, None, :], (*state.shape[:2], features.shape[1]))
+    return np.concatenate([state, features.astype(state.dtype)], axis=-1), action
 
 
 def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:
     """A copy of a raw (unnormalised) flange-space batch of windows (torch tensors) in its anchors'
     terms, and the anchors (B, 3): each window's anchor chosen from its last observation's cloud
     and the episode's first (`.episode_start`), its state and action positions taken relative to
-    it, its state given the one-hot colour (`anchor_window`)."""
+    it, its state given the anchor's columns (`anchor_window`)."""
     import torch
 
     from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE
 
     state = batch[STATE].numpy()
-    anchor, onehot = choose_anchors(batch[POINT_CLOUD][:, -1].numpy(), batch[POINT_RGB][:, -1].numpy(),
+    anchor, features = choose_anchors(batch[POINT_CLOUD][:, -1].numpy(), batch[POINT_RGB][:, -1].numpy(),
                                     batch[SCENE_CLOUD].numpy(), batch[SCENE_RGB].numpy(), state[:, -1], rule)  # fmt: skip
-    state, action = anchor_window(state, batch[ACTION].numpy(), anchor, onehot)
+    state, action = anchor_window(state, batch[ACTION].numpy(), anchor, features)
     return {**batch, STATE: torch.from_numpy(state), ACTION: torch.from_numpy(action)}, anchor
 
 
 def anchored_statistics(dataset, frames: np.ndarray, rule: AnchorRule, chunk: int = 2048) -> dict:
-    """Min, max, mean and std of the anchored state (S + K,) and action (A,) over the windows of
+    """Min, max, mean and std of the anchored state (S + F,) and action (A,) over the windows of
     `frames` of a flange-space `WindowDataset`: the statistics the policy normalises by."""
     import torch
 

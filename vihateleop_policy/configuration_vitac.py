@@ -118,6 +118,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_reference_m: the pinch point's offset from the flange in the flange frame (m),
             whose nearest object is the anchor (the default: the mean over the CubeStack
             operators' demonstrations; it varies by 1-2 cm (standard deviation) as the fingers move).
+        object_anchor_offsets: the state also gains every object's observed centroid relative to
+            the anchor (3 per object).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -172,6 +174,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     state_noise_std: float = 0.0
     object_anchor_colours: list[list[float]] | None = None
     object_anchor_reference_m: list[float] = field(default_factory=lambda: [0.023, -0.032, 0.155])
+    object_anchor_offsets: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -306,7 +309,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         from vihateleop_policy.anchors import AnchorRule
 
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
-                          tuple(float(v) for v in self.object_anchor_reference_m))  # fmt: skip
+                          tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets)  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:
@@ -371,11 +374,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
 def policy_features(dataset_features: dict, modality: str, privileged_state: bool = False, point_colour: bool = False,
                     hand_frame_points: bool = False, action_space: str = "joints",
-                    flange_state_arm_joints: bool = True, anchor_objects: int = 0) -> tuple[dict, dict]:  # fmt: skip
+                    flange_state_arm_joints: bool = True, anchor_features: int = 0) -> tuple[dict, dict]:  # fmt: skip
     """Input and output `PolicyFeature`s from a LeRobot dataset's feature spec, for a modality
     (with the cloud's colours, the taxels' positions for `hand_frame_points`, the ground-truth
     environment state for the privileged diagnostic, and the state and action of `action_space`,
-    the state with `anchor_objects` one-hot columns more where its positions are object-anchored)."""
+    the state with `anchor_features` columns more where its positions are object-anchored)."""
     from lerobot.configs.types import PolicyFeature
 
     taxels = modality == "visual_tactile" or hand_frame_points
@@ -394,7 +397,7 @@ def policy_features(dataset_features: dict, modality: str, privileged_state: boo
         if outputs[ACTION].shape != (JOINTS,):
             raise KeyError(f"the flange action space is for one FR3 + LEAP arm-hand ({JOINTS} joint targets); "
                            f"this dataset's actions are {outputs[ACTION].shape}")  # fmt: skip
-        state_dim = (FLANGE_STATE_DIM if flange_state_arm_joints else FLANGE_ACTION_DIM) + anchor_objects
+        state_dim = (FLANGE_STATE_DIM if flange_state_arm_joints else FLANGE_ACTION_DIM) + anchor_features
         inputs[STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
         outputs[ACTION] = PolicyFeature(type=FeatureType.ACTION, shape=(FLANGE_ACTION_DIM,))
     return inputs, outputs

@@ -190,7 +190,7 @@ class PolicyRunner:
         return action.astype(np.float32)
 
     def _anchored_state(self, observation: dict[str, np.ndarray], state: np.ndarray, new_chunk: bool) -> np.ndarray:
-        """The flange state relative to the anchor of the current chunk, its one-hot colour appended;
+        """The flange state relative to the anchor of the current chunk, its columns appended;
         at a new chunk the anchor is chosen anew (`anchors.choose_anchors`) and the last chunk's
         unexecuted predictions, which the new chunk is blended from, are moved to its terms."""
         from vihateleop_policy.anchors import anchor_window, choose_anchors
@@ -199,13 +199,13 @@ class PolicyRunner:
         if self._start_cloud is None:
             self._start_cloud = (cloud.copy(), rgb.copy())
         if new_chunk:
-            anchor, self._onehot = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors)
+            anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors)
             if self._anchor is not None:
                 delta = np.zeros((len(anchor), self.policy.config.output_features["action"].shape[0]))
                 delta[:, :3] = 2 * (self._anchor - anchor) / self._position_range
                 self.policy.shift_pending(torch.as_tensor(delta, dtype=torch.float32))
             self._anchor = anchor
-        anchored, _ = anchor_window(state[:, None], np.zeros((len(state), 1, 3)), self._anchor, self._onehot)
+        anchored, _ = anchor_window(state[:, None], np.zeros((len(state), 1, 3)), self._anchor, self._anchor_features)
         return anchored[:, 0]
 
 

@@ -44,7 +44,7 @@ from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.action_space import FlangeKinematics
-from vihateleop_policy.anchors import anchor_batch, anchored_statistics
+from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchored_statistics
 from vihateleop_policy.augmentation import draw_shifts, shift_scene, widen_positions
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
 from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
@@ -57,6 +57,17 @@ from vihateleop_policy.training_log import describe_validation, write_training_l
 from vihateleop_policy.validation import holdout_frames, open_loop_error
 
 logger = logging.getLogger("vihateleop.train")
+
+
+def _anchor_features(overrides: dict[str, Any]) -> int:
+    """How many state columns object anchors add under these policy settings (0 without them)."""
+    colours = overrides.get("object_anchor_colours")
+    if colours is None:
+        return 0
+    try:
+        return AnchorRule(tuple(tuple(c) for c in colours), offsets=bool(overrides.get("object_anchor_offsets"))).n_features
+    except (TypeError, ValueError) as exc:
+        raise TrainingError(f"bad policy settings: object_anchor_colours: {exc}") from exc
 
 
 def _ema_update(ema: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
@@ -180,7 +191,7 @@ class Trainer:
                                               bool(overrides.get("point_colour")), bool(overrides.get("hand_frame_points")),
                                               overrides.get("action_space", "joints"),
                                               bool(overrides.get("flange_state_arm_joints", True)),
-                                              len(overrides.get("object_anchor_colours") or ()))  # fmt: skip
+                                              _anchor_features(overrides))  # fmt: skip
         except KeyError as exc:
             raise TrainingError(str(exc.args[0])) from exc
         tc = self.train_cfg

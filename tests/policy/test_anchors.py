@@ -48,7 +48,7 @@ def test_the_anchor_is_the_cube_approached_then_the_cube_it_is_set_on(cube_demos
         assert np.linalg.norm(centroids[0, k] - centre[name][0]) < 0.02
     flange = FlangeKinematics().state(arrays["observation.agent_pos"].astype(float), arm_joints=False)
     anchor, onehot = choose_anchors(cloud, rgb, np.repeat(cloud[:1], T, 0), np.repeat(rgb[:1], T, 0), flange, RULE)
-    assert np.all(onehot.sum(1) == 1)
+    assert onehot.shape == (T, len(CUBES)) and np.all(onehot.sum(1) == 1)
     chosen = onehot.argmax(1)
     blue, red = CUBES.index("blue"), CUBES.index("red")
     descending = (np.linalg.norm((pinch - centre["blue"])[:, :2], axis=1) < 0.04) & (centre["blue"][:, 2] < 0.03)
@@ -87,6 +87,11 @@ def test_the_rule_skips_lifted_objects_and_windows_add_back_to_the_positions():
     np.testing.assert_array_equal(a_state[..., 3:25], state[..., 3:])
     np.testing.assert_array_equal(a_action[..., 3:], action[..., 3:])
     np.testing.assert_array_equal(a_state[..., 25:], [[[0, 1], [0, 1]]])
+    with_offsets = AnchorRule(rule.colours, reference_m=(0.0, 0.0, 0.0), offsets=True)
+    anchor, features = choose_anchors(lifted, colours, start, colours, flange, with_offsets)
+    assert with_offsets.n_features == features.shape[1] == 8
+    np.testing.assert_array_equal(features[0, :2], [0, 1])  # blue's colour, then red's and blue's offsets from blue
+    np.testing.assert_allclose(features[0, 2:].reshape(2, 3), [red + [0, 0, 0.03] - blue, [0, 0, 0]], atol=1e-12)
     with pytest.raises(ValueError, match="RGB triples"):
         AnchorRule(((1.0, 0.0),))
 
@@ -105,6 +110,9 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     assert np.isfinite(trainer.validation[-1]["flange_mm"])
     [result] = run_episodes(tmp_path / "run" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
     assert result.n_steps == 24  # six chunks, each anchored anew
+    offsets = Trainer(cube_demos / "data", tmp_path / "offsets", "vision", TINY | dict(object_anchor_offsets=True),
+                      TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
+    assert offsets.policy_cfg.input_features[STATE].shape == (FLANGE_ACTION_DIM + 4 * len(CUBES),)
     for bad in (dict(action_space="joints"), dict(n_obs_steps=2, horizon=8), dict(scene_context=False)):
         with pytest.raises(TrainingError, match="object_anchor_colours"):
             Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
