@@ -27,8 +27,14 @@ and the state gains the anchor's one-hot colour (K,) (zeros for the origin), so 
 which object the offsets are from, and with `offsets` every object's centroid relative to it,
 c_k - c (K x 3, zeros for objects not visible): where the other objects are (the cube to set the
 held one on, while another is nearer) and where the held one is (its offset from the hand, which
-the place must make up for), as numbers instead of points to find. At rollout the runner chooses the anchor at every new chunk the
-same way and adds it back to the chunk's positions (`PolicyRunner`).
+the place must make up for), as numbers instead of points to find. At rollout the runner chooses
+the anchor at every new chunk the same way and adds it back to the chunk's positions
+(`PolicyRunner`); the last chunk's unexecuted predictions, which the new chunk is cross-faded from,
+are moved into the new anchor's terms first. Requires n_obs_steps 1 (one anchor per window).
+
+On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where
+the unanchored ones were 8 mm off, and complete towers (results/benchmark/README.md, "Object
+anchors").
 """
 
 from __future__ import annotations
