@@ -2,6 +2,8 @@
 
     python scripts/descent_sensitivity.py POLICY [--dataset DATASET] [--frames 300] [--shift-mm 10] [--json out.json]
 
+POLICY: a run folder or an exported policy (a run's final/ folder needs --dataset).
+
 On demonstration frames where the pinch point is 25-80 mm above blue's centre and within 40 mm of
 its axis, before blue is lifted (the operators' look-and-correct descent), blue's points are moved
 by `shift` along x, then along y, first in the current cloud only, then in the episode's first
@@ -68,6 +70,9 @@ def main() -> None:
     if c.action_space != "flange" or not c.point_colour:
         raise SystemExit("descent_sensitivity: a flange-space policy that reads the cloud's colours is needed")
     pre, post = make_pre_post_processors(c, pretrained_path=str(checkpoint))
+    if args.dataset is None and "dataset" not in config:
+        raise SystemExit(f"descent_sensitivity: {args.policy} does not say which dataset trained it (a run's final/ "
+                         "folder): give the run folder, an exported policy or --dataset")  # fmt: skip
     dataset = args.dataset or Path(config["dataset"])
     keys = (STATE, ENV_STATE, POINT_CLOUD, POINT_RGB) + ((TACTILE_POINTS,) if c.reads_taxels else ())
     data = policy_windows(c, dataset, keys)
