@@ -122,15 +122,21 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     return anchor, np.concatenate([onehot, offsets.reshape(len(points), -1)], axis=1)
 
 
-def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flange-space windows, states (B, T, S) and actions (B, H, A), in the anchor's terms: positions
-    (columns 0-2) minus the anchor (B, 3), its state columns (B, F) appended to every state."""
+def anchor_state(state: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> np.ndarray:
+    """Flange states (B, T, S) in the anchor's terms: positions (columns 0-2) minus the anchor (B, 3),
+    its state columns (B, F) appended to every step."""
     state = state.copy()
-    action = action.copy()
     state[..., :3] -= anchor[:, None, :]
-    action[..., :3] -= anchor[:, None, :]
     features = np.broadcast_to(features[:, None, :], (*state.shape[:2], features.shape[1]))
-    return np.concatenate([state, features.astype(state.dtype)], axis=-1), action
+    return np.concatenate([state, features.astype(state.dtype)], axis=-1)
+
+
+def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flange-space windows, states (B, T, S) and actions (B, H, A), in the anchor's terms
+    (`anchor_state`; the actions' positions minus the anchor too)."""
+    action = action.copy()
+    action[..., :3] -= anchor[:, None, :]
+    return anchor_state(state, anchor, features), action
 
 
 def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:

@@ -143,8 +143,10 @@ class PolicyRunner:
             self.flange = FlangeActionDecoder(batch_size)
         self.anchors = c.anchor_rule
         if self.anchors is not None:  # min-max normalised positions: an anchor moved by d moves them by 2 d / range
-            stats = next(step for step in self.post.steps if hasattr(step, "_tensor_stats"))._tensor_stats["action"]
-            self._position_range = (stats["max"] - stats["min"])[:3].cpu().numpy()
+            from lerobot.processor import UnnormalizerProcessorStep
+
+            stats = next(step for step in self.post.steps if isinstance(step, UnnormalizerProcessorStep)).stats["action"]
+            self._position_range = (np.asarray(stats["max"]) - np.asarray(stats["min"]))[:3]
 
     @property
     def modality(self) -> str:
@@ -193,7 +195,7 @@ class PolicyRunner:
         """The flange state relative to the anchor of the current chunk, its columns appended;
         at a new chunk the anchor is chosen anew (`anchors.choose_anchors`) and the last chunk's
         unexecuted predictions, which the new chunk is blended from, are moved to its terms."""
-        from vihateleop_policy.anchors import anchor_window, choose_anchors
+        from vihateleop_policy.anchors import anchor_state, choose_anchors
 
         cloud, rgb = np.asarray(observation["point_cloud"]), np.asarray(observation["point_cloud_rgb"])
         if self._start_cloud is None:
@@ -205,8 +207,7 @@ class PolicyRunner:
                 delta[:, :3] = 2 * (self._anchor - anchor) / self._position_range
                 self.policy.shift_pending(torch.as_tensor(delta, dtype=torch.float32))
             self._anchor = anchor
-        anchored, _ = anchor_window(state[:, None], np.zeros((len(state), 1, 3)), self._anchor, self._anchor_features)
-        return anchored[:, 0]
+        return anchor_state(state[:, None], self._anchor, self._anchor_features)[:, 0]
 
 
 def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:

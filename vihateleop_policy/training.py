@@ -240,9 +240,9 @@ class Trainer:
         for k in recomputed:  # columns in the policy's own terms: their statistics from the columns themselves
             column = self.dataset.arrays[k].astype(np.float64)
             stats[k] = {s: torch.as_tensor(getattr(column, s)(axis=0), dtype=torch.float32) for s in ("min", "max", "mean", "std")}
-        rule = self.policy_cfg.anchor_rule
-        if rule is not None:  # positions relative to each window's anchor: statistics of the anchored windows
-            stats.update(anchored_statistics(self.dataset, self.train_frames, rule))
+        self.anchors = self.policy_cfg.anchor_rule
+        if self.anchors is not None:  # positions relative to each window's anchor: statistics of the anchored windows
+            stats.update(anchored_statistics(self.dataset, self.train_frames, self.anchors))
         if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]
             stats = widen_positions(stats, (STATE, ACTION), self.policy_cfg.translation_augment_m)
         stats = floor_min_max(stats, normalised, self.policy_cfg.min_max_floor)
@@ -331,8 +331,8 @@ class Trainer:
         raw = self.dataset.batch(indices)
         if self.policy_cfg.translation_augment_m > 0:
             raw = shift_scene(raw, draw_shifts(len(indices), self.policy_cfg.translation_augment_m, self.generator))
-        if self.policy_cfg.anchor_rule is not None:
-            raw, _ = anchor_batch(raw, self.policy_cfg.anchor_rule)
+        if self.anchors is not None:
+            raw, _ = anchor_batch(raw, self.anchors)
         batch = self.preprocessor(raw)
         if self.policy_cfg.state_noise_std > 0:
             state = batch[STATE]
@@ -392,8 +392,8 @@ class Trainer:
         """Open-loop error of the EMA policy on the held-out frames (`validation.py`), logged."""
         self.ema.eval()
         batch = self.dataset.batch(self.holdout)
-        if self.policy_cfg.anchor_rule is not None:  # errors of anchored positions are those of the positions
-            batch, _ = anchor_batch(batch, self.policy_cfg.anchor_rule)
+        if self.anchors is not None:  # errors of anchored positions are those of the positions
+            batch, _ = anchor_batch(batch, self.anchors)
         row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, batch, seed=self.train_cfg.seed)
         self.validation.append(row)
         logger.info("step %d: held-out open-loop error %s", self.step, describe_validation(row))
