@@ -117,7 +117,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             heights) and n_obs_steps 1. None: positions in the base frame.
         object_anchor_reference_m: the pinch point's offset from the flange in the flange frame (m),
             whose nearest object is the anchor (the default: the mean over the CubeStack
-            operators' demonstrations; it varies by 1-2 cm (standard deviation) as the fingers move).
+            operators' demonstrations; the pinch point moves with the fingers).
         object_anchor_offsets: the state also gains every object's observed centroid relative to
             the anchor (3 per object).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
