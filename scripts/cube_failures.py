@@ -19,7 +19,12 @@ Also per episode: the closest blue came to red's axis while within 1 cm of its s
 (`closest_low_mm`: a descent that missed), and the seconds blue spent over red (within 3 cm of
 its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down),
 and the median horizontal offset of blue's centre from the pinch point while it is carried
-(`in_hand_offset_mm`: how far off centre the policy took hold). `--demos DATASET` prints the
+(`in_hand_offset_mm`: how far off centre the policy took hold). Where blue left the hand (the
+last step it was within 4 cm of the pinch point, after a carry): its horizontal offset from red's
+axis (`release_offset_mm`), its height above its stacked height (`release_height_mm`: dropped
+high, or set down) and how far it had been carried from where it started (`carry_mm`: a short
+carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
+the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET` prints the
 same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles.
 
@@ -69,8 +74,9 @@ def in_hand_offset_mm(pinch: np.ndarray, cube: np.ndarray, frames: np.ndarray) -
     return float(np.median(np.linalg.norm((cube - pinch)[frames, :2], axis=1))) * 1e3
 
 
-def classify(states: np.ndarray, dt_s: float) -> dict:
-    """One episode's privileged states (T, K): its blue cube's fate (module docstring)."""
+def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) -> dict:
+    """One episode's privileged states (T, K): its blue cube's fate (module docstring); with the
+    anchor's colour at each state (T,) ("none" for the origin), the carry's anchors."""
     p = positions(states)
     pinch, red, blue = p["pinch"], p["red"], p["blue"]
     lifted = {name: np.flatnonzero(p[name][:, 2] > CUBE_M / 2 + LIFT_M) for name in ("red", "blue", "yellow")}
@@ -91,7 +97,7 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
         outcome = "set_on_red"
     else:
         outcome = "off_target"
-    return {
+    out = {
         "outcome": outcome,
         "first_lifted": first[1] if first else None,
         "blue_final_offset_mm": round(final_offset * 1e3, 1),
@@ -99,7 +105,23 @@ def classify(states: np.ndarray, dt_s: float) -> dict:
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
         "in_hand_offset_mm": round(in_hand_offset_mm(pinch, blue, held), 1) if held.any() else None,
+        **release(blue, red, height, in_hand, held),
     }
+    if anchors is not None:
+        out["carry_anchor"] = dict(Counter(a for a, h in zip(anchors, held) if h))
+    return out
+
+
+def release(blue: np.ndarray, red: np.ndarray, height: np.ndarray, in_hand: np.ndarray, held: np.ndarray) -> dict:
+    """Where blue left the hand after its first carry (module docstring); Nones if it was never carried."""
+    if not held.any():
+        return {"release_offset_mm": None, "release_height_mm": None, "carry_mm": None}
+    first = int(held.argmax())
+    gone = np.flatnonzero(~in_hand[first:])
+    t = first + int(gone[0]) - 1 if len(gone) else len(in_hand) - 1
+    return {"release_offset_mm": round(float(np.linalg.norm((blue - red)[t, :2])) * 1e3, 1),
+            "release_height_mm": round(float(height[t]) * 1e3, 1),
+            "carry_mm": round(float(np.linalg.norm((blue[t] - blue[0])[:2])) * 1e3, 1)}  # fmt: skip
 
 
 def grasp_recorder(env):
@@ -155,6 +177,18 @@ def grasp_summary(rows: list[dict]) -> dict:
     descents = [r["grasp"].get("descent_mm", {}) for r in rows]
     out["descent_mm"] = {f"{h}": round(float(np.median([d[f"{h}"] for d in descents if f"{h}" in d] or [np.nan])), 1) for h in DESCENT_HEIGHTS_MM}
     return out
+
+
+def anchor_colour_names(runner) -> dict[int, str] | None:
+    """An anchored policy's anchor indices -> CubeStack colour names (-1: "none"); None if unanchored."""
+    from vihateleop_envs.tasks.cube_stack import COLOURS
+
+    if runner.anchors is None:
+        return None
+    names = {-1: "none"}
+    for i, colour in enumerate(runner.anchors.colours):
+        names[i] = min(COLOURS, key=lambda n: np.linalg.norm(np.subtract(COLOURS[n][:3], colour)))
+    return names
 
 
 def operator_episode(env, seed: int) -> tuple[np.ndarray, bool]:
@@ -249,26 +283,34 @@ def main() -> None:
     env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
     dt_s = float(env.unwrapped.control_dt_s)
     grasp_frame = grasp_recorder(env)
+    colour_names = anchor_colour_names(runner)
     rows = []
     for seed in tqdm(range(args.seed, args.seed + args.episodes), desc="episodes"):
         obs, _ = env.reset(seed=seed)
         runner.reset([seed])
-        states, frames, success = [obs["privileged_state"]], [grasp_frame()], False
+        states, frames, anchors, success = [obs["privileged_state"]], [grasp_frame()], [], False
         while True:
-            obs, _, terminated, truncated, info = env.step(runner.act({k: v[None] for k, v in obs.items()})[0])
+            action = runner.act({k: v[None] for k, v in obs.items()})[0]
+            anchors.append(colour_names[runner.anchor_objects[0]] if colour_names else None)
+            obs, _, terminated, truncated, info = env.step(action)
             states.append(obs["privileged_state"])
             frames.append(grasp_frame())
             success = success or bool(info.get("is_success", False))
             if terminated or truncated:
                 break
-        rows.append({"seed": seed, "success": success, **classify(np.asarray(states), dt_s), "grasp": grasp(np.asarray(frames), dt_s)})
+        anchors.append(anchors[-1])  # the last state has no action: its anchor is the last step's
+        classified = classify(np.asarray(states), dt_s, anchors if colour_names else None)
+        rows.append({"seed": seed, "success": success, **classified, "grasp": grasp(np.asarray(frames), dt_s)})
         print(json.dumps(rows[-1]), flush=True)
     env.close()
     summary = {"policy": str(args.policy), "episodes": len(rows), "outcomes": dict(Counter(r["outcome"] for r in rows)),
                "median_off_target_offset_mm": float(np.median([r["blue_final_offset_mm"] for r in rows if r["outcome"] == "off_target"] or [np.nan])),
                "median_hover_s": float(np.median([r["hover_s"] for r in rows])),
+               "median_carry_mm": float(np.median([r["carry_mm"] for r in rows if r["carry_mm"] is not None] or [np.nan])),
                "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan])),
                "grasp": grasp_summary(rows)}  # fmt: skip
+    if colour_names:
+        summary["carry_anchor"] = dict(sum((Counter(r["carry_anchor"]) for r in rows), Counter()))
     print(json.dumps(summary))
     if args.json:
         command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"

@@ -152,6 +152,15 @@ class PolicyRunner:
     def modality(self) -> str:
         return self.policy.config.modality
 
+    @property
+    def anchor_objects(self) -> np.ndarray | None:
+        """The current chunk's anchor per env (W,): its index in the anchor rule's colours, -1 for
+        the origin (no object visible); None before the first chunk or for an unanchored policy."""
+        if self.anchors is None or self._anchor is None:
+            return None
+        onehot = self._anchor_features[:, : self.anchors.n_objects]
+        return np.where(onehot.any(axis=1), onehot.argmax(axis=1), -1)
+
     def reset(self, seeds: list[int]) -> None:
         """New episodes: clear the queues; one noise stream per env, seeded by its episode's seed,
         so an episode's sampling noise does not depend on which other episodes share its batch."""

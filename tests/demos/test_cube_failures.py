@@ -28,11 +28,19 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     episode = read_episode(episode_path(tmp_path / "raw", 0))
     assert episode.success
     states = episode.arrays["observation.privileged_state"]
-    classify = _script().classify
+    script = _script()
+    classify = script.classify
     whole = classify(states, 0.05)
     assert whole["outcome"] == "set_on_red" and whole["first_lifted"] == "blue"
     assert whole["blue_final_offset_mm"] < 8 and whole["closest_low_mm"] < 8
     assert whole["in_hand_offset_mm"] < 5  # the operator takes hold at the faces' centre
+    start_to_red_mm = np.linalg.norm(states[0, 3:5] - states[0, 10:12]) * 1e3  # red's and blue's starts
+    assert whole["release_offset_mm"] < 8 and abs(whole["release_height_mm"]) < 5  # set down on red
+    assert whole["carry_mm"] == pytest.approx(start_to_red_mm, abs=8)
+    p = script.positions(states)
+    carry_steps = int(script.carried(p["pinch"], p["blue"]).sum())
+    anchors = ["yellow"] * 10 + ["red"] * (len(states) - 10)  # yellow before the lift only
+    assert carry_steps > 20 and classify(states, 0.05, anchors)["carry_anchor"] == {"red": carry_steps}
     assert classify(states[:40], 0.05)["outcome"] == "never_lifted"
     carried = (states[:, 12] > 0.045).nonzero()[0]
     assert classify(states[: carried[5]], 0.05)["outcome"] == "still_held"

@@ -3,19 +3,21 @@ episodes (full teleop stack), the windows in its terms, an anchored policy train
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
+import vihateleop_envs
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
 from vihateleop_envs.demos.format import episode_path, read_episode
 from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
 from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FlangeKinematics
-from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchor_window, choose_anchors, object_centroids
+from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchor_window, choose_anchors, object_centroids, pinch_reference
 from vihateleop_policy.configuration_vitac import ACTION, STATE
 from vihateleop_policy.probe import privileged_layout
-from vihateleop_policy.rollout import run_episodes
+from vihateleop_policy.rollout import PolicyRunner, run_episodes
 from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
 
 pytestmark = pytest.mark.slow
@@ -110,6 +112,17 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     assert np.isfinite(trainer.validation[-1]["flange_mm"])
     [result] = run_episodes(tmp_path / "run" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
     assert result.n_steps == 24  # six chunks, each anchored anew
+    runner = PolicyRunner(tmp_path / "run" / "final", 1)
+    env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
+    obs, _ = env.reset(seed=1000)
+    runner.reset([1000])
+    assert runner.anchor_objects is None  # no chunk yet
+    runner.act({k: v[None] for k, v in obs.items()})
+    reference = pinch_reference(FlangeKinematics().state(obs["agent_pos"][None]), RULE)[0]
+    cubes = [obs["privileged_state"][privileged_layout("CubeStack", f"{c}_cube")[0]] for c in CUBES]
+    nearest = int(np.argmin([np.linalg.norm((c - reference)[:2]) for c in cubes]))  # all resting at the start
+    assert runner.anchor_objects.tolist() == [nearest]
+    env.close()
     offsets = Trainer(cube_demos / "data", tmp_path / "offsets", "vision", TINY | dict(object_anchor_offsets=True),
                       TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
     assert offsets.policy_cfg.input_features[STATE].shape == (FLANGE_ACTION_DIM + 4 * len(CUBES),)
