@@ -19,7 +19,16 @@ the resting object nearest the pinch point in the table plane (`choose_anchors`)
 so that it is the cube to take hold of while the hand approaches it, and the cube to set the held
 one on (a held cube has left its resting height, as has one already stacked, whose support then
 takes its place, within the stacking tolerance). With no resting object visible it is the nearest
-visible one; with none visible, the origin. The window's flange positions become
+visible one; with none visible, the origin. The nearest resting object is the place to go only
+while it is the destination; carrying a cube past another, it is not. With `place_on` (for each
+object the index of the one it is set on, -1 for none) an object held by the hand is its
+destination's:
+
+    held(k) = visible(k)  and  not resting(k)  and  |(c_k - r)_xy| < held_m
+    anchor  = c_{place_on(h)}   for the held h nearest r whose destination is visible
+
+(its destination anchors even when it is not resting: the cube already stacked, the next one's
+support). The window's flange positions become
 
     p_t -> p_t - c,   a_{t+k} -> a_{t+k} - c   (every action of the chunk, one anchor: the last observation's)
 
@@ -50,8 +59,10 @@ from vihateleop_policy.action_space import rotation_from_6d
 class AnchorRule:
     """How the anchor is chosen (module docstring): the objects' colours, the pinch point's offset
     o in the flange frame (m), the colour tolerance, the fewest points that make an object visible,
-    the rise above its starting height (m) that makes it no longer resting, and whether the state
-    gains every object's offset from the anchor."""
+    the rise above its starting height (m) that makes it no longer resting, whether the state
+    gains every object's offset from the anchor, and optionally each object's destination
+    (`place_on`, indices, -1 for none) with the horizontal distance from the pinch point (m)
+    within which a lifted object counts as held."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -59,6 +70,8 @@ class AnchorRule:
     min_points: int = 3
     lift_m: float = 0.015
     offsets: bool = False
+    place_on: tuple[int, ...] | None = None
+    held_m: float = 0.04
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -68,6 +81,12 @@ class AnchorRule:
         if not (self.tolerance > 0 and self.min_points >= 1 and self.lift_m > 0):
             raise ValueError(f"anchor tolerance, min_points and lift_m must be positive, got {self.tolerance}, "
                              f"{self.min_points}, {self.lift_m}")  # fmt: skip
+        if self.place_on is not None:
+            n = len(self.colours)
+            if len(self.place_on) != n or any(not -1 <= t < n or t == k for k, t in enumerate(self.place_on)):
+                raise ValueError(f"anchor place_on must give each of the {n} objects another object's index or -1, got {self.place_on}")
+            if not self.held_m > 0:
+                raise ValueError(f"anchor held_m must be positive, got {self.held_m}")
 
     @property
     def n_objects(self) -> int:
@@ -113,6 +132,14 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     chosen = np.argmin(np.where(candidates, distance, np.inf), axis=1)
     found = candidates.any(axis=1)
     rows = np.arange(len(points))
+    if rule.place_on is not None:
+        destination = np.asarray(rule.place_on)
+        carrying = visible & ~resting & (distance < rule.held_m) & (destination >= 0)
+        carrying &= np.take_along_axis(visible, np.maximum(destination, 0)[None].repeat(len(points), 0), axis=1)
+        held = np.argmin(np.where(carrying, distance, np.inf), axis=1)
+        placing = carrying.any(axis=1)
+        chosen = np.where(placing, destination[held], chosen)
+        found |= placing
     anchor = np.where(found[:, None], np.nan_to_num(centroids[rows, chosen]), 0.0)
     onehot = np.zeros((len(points), rule.n_objects))
     onehot[rows[found], chosen[found]] = 1.0

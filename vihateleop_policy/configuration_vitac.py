@@ -120,6 +120,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             operators' demonstrations; the pinch point moves with the fingers).
         object_anchor_offsets: the state also gains every object's observed centroid relative to
             the anchor (3 per object).
+        object_anchor_place_on: for each of object_anchor_colours, the index of the object it is
+            set on (-1: none); while the hand holds an object its destination is the anchor
+            (CubeStack: [-1, 0, 1], blue on red, yellow on blue).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -175,6 +178,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_colours: list[list[float]] | None = None
     object_anchor_reference_m: list[float] = field(default_factory=lambda: [0.023, -0.032, 0.155])
     object_anchor_offsets: bool = False
+    object_anchor_place_on: list[int] | None = None
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -308,8 +312,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             return None
         from vihateleop_policy.anchors import AnchorRule
 
+        place_on = None if self.object_anchor_place_on is None else tuple(int(k) for k in self.object_anchor_place_on)
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
-                          tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets)  # fmt: skip
+                          tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
+                          place_on=place_on)  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -60,6 +60,9 @@ def test_the_anchor_is_the_cube_approached_then_the_cube_it_is_set_on(cube_demos
     carried = (centre["blue"][:, 2] > 0.045) & (np.linalg.norm(pinch - centre["blue"], axis=1) < 0.03)
     over_red = carried & (np.linalg.norm((centre["blue"] - centre["red"])[:, :2], axis=1) < 0.03)
     assert over_red.sum() > 5 and np.all(chosen[over_red] == red)  # the cube to set it on, not the one held
+    placing = AnchorRule(RULE.colours, place_on=(-1, red, blue))
+    _, onehot = choose_anchors(cloud, rgb, np.repeat(cloud[:1], T, 0), np.repeat(rgb[:1], T, 0), flange, placing)
+    assert carried.sum() > 20 and np.all(onehot[carried].argmax(1) == red)  # the whole carry, from the lift on
 
 
 def test_the_rule_skips_lifted_objects_and_windows_add_back_to_the_positions():
@@ -96,6 +99,37 @@ def test_the_rule_skips_lifted_objects_and_windows_add_back_to_the_positions():
     np.testing.assert_allclose(features[0, 2:].reshape(2, 3), [red + [0, 0, 0.03] - blue, [0, 0, 0]], atol=1e-12)
     with pytest.raises(ValueError, match="RGB triples"):
         AnchorRule(((1.0, 0.0),))
+
+
+def test_a_held_object_is_anchored_to_its_destination_not_the_nearest_resting_one():
+    """Synthetic clouds: blue, held 3 cm up beside yellow, anchors to red (its destination) with
+    place_on and to yellow without; a red out of view, or a hand away from blue, falls back."""
+    colours3 = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0))
+    centres = np.array([[0.5, 0.0, 0.03], [0.66, 0.0, 0.03], [0.7, 0.0, 0.03]])
+    start = np.repeat(centres, 5, 0)[None]
+    colours = np.repeat(np.array(colours3), 5, 0)[None]
+    carried = start.copy()
+    carried[0, 5:10, 2] += 0.03
+
+    def flange_at(x: float) -> np.ndarray:
+        flange = np.zeros((1, 9))
+        flange[0, :3], flange[0, 3], flange[0, 7] = [x, 0.0, 0.3], 1.0, 1.0
+        return flange
+
+    nearest = AnchorRule(colours3, reference_m=(0.0, 0.0, 0.0))
+    placing = AnchorRule(colours3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1))
+    assert choose_anchors(carried, colours, start, colours, flange_at(0.66), nearest)[1][0].tolist() == [0, 0, 1]
+    anchor, onehot = choose_anchors(carried, colours, start, colours, flange_at(0.66), placing)
+    np.testing.assert_allclose(anchor[0], centres[0])
+    assert onehot[0].tolist() == [1, 0, 0]
+    red_hidden = colours.copy()
+    red_hidden[0, :5] = 0.5
+    assert choose_anchors(carried, red_hidden, start, colours, flange_at(0.66), placing)[1][0].tolist() == [0, 0, 1]
+    assert choose_anchors(carried, colours, start, colours, flange_at(0.52), placing)[1][0].tolist() == [1, 0, 0]
+    assert choose_anchors(carried, colours, start, colours, flange_at(0.72), placing)[1][0].tolist() == [0, 0, 1]  # 6 cm off blue
+    for bad in ((0, 0, 1), (-1, 0), (-1, 3, 1)):
+        with pytest.raises(ValueError, match="place_on"):
+            AnchorRule(colours3, place_on=bad)
 
 
 def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_demos, tmp_path):
