@@ -1,7 +1,7 @@
 """How a CubeStack policy's placings fail: which cube it lifts, where it sets the blue cube down.
 
     python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
-    python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150
+    python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150 [--json out.json]
     python scripts/cube_failures.py --operator [--episodes 20] [--seed 5000] [--json out.json]
 
 Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
@@ -26,7 +26,9 @@ high, or set down) and how far it had been carried from where it started (`carry
 carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
 the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET` prints the
 same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
-(`observation.environment_state`): the per-episode medians' quartiles.
+(`observation.environment_state`): the per-episode medians' quartiles; and the carry's anchors
+in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
+from their point clouds as at training (`vihateleop_policy/anchors.py`).
 
 How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
@@ -243,6 +245,34 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
             "p75": round(q75, 1), "p90": round(q90, 1), "max": round(float(medians.max()), 1)}}  # fmt: skip
 
 
+def demo_carry_anchors(dataset: Path) -> dict:
+    """The anchor's colour over the demonstrations' carry steps (`carried`) under CubeStack's
+    nearest-resting rule and with its destinations (blue on red, yellow on blue): steps per colour."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
+    from vihateleop_policy.action_space import FlangeKinematics
+    from vihateleop_policy.anchors import AnchorRule, choose_anchors
+
+    colours = tuple(COLOURS[name][:3] for name in CUBES)
+    rules = {"nearest": AnchorRule(colours), "place_on": AnchorRule(colours, place_on=(-1, 0, 1))}
+    columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
+    table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
+    episode = np.asarray(table["episode_index"])
+    kinematics, counts = FlangeKinematics(), {name: Counter() for name in rules}
+    for e in np.unique(episode):
+        rows = table[np.flatnonzero(episode == e)]
+        p = positions(np.asarray(rows["observation.environment_state"]))
+        held = carried(p["pinch"], p["blue"])
+        cloud, rgb = np.asarray(rows["observation.point_cloud"]), np.asarray(rows["observation.point_cloud_rgb"])
+        start = (np.repeat(cloud[:1], len(cloud), 0), np.repeat(rgb[:1], len(rgb), 0))
+        flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float), arm_joints=False)
+        for name, rule in rules.items():
+            _, onehot = choose_anchors(cloud[held], rgb[held], start[0][held], start[1][held], flange[held], rule)
+            counts[name].update(CUBES[k] if onehot[i].any() else "none" for i, k in enumerate(onehot.argmax(1)))
+    return {"carry_anchor": {k: dict(v) for k, v in counts.items()}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("policy", type=Path, nargs="?")
@@ -255,7 +285,12 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     if args.demos is not None:
-        print(json.dumps(demo_in_hand_offsets(args.demos)))
+        summary = {**demo_in_hand_offsets(args.demos), **demo_carry_anchors(args.demos)}
+        print(json.dumps(summary))
+        if args.json:
+            from vihateleop_envs.files import write_text_atomic
+
+            write_text_atomic(args.json, json.dumps({"command": f"python scripts/cube_failures.py --demos {args.demos}", **summary}, indent=2) + "\n")
         return
     if args.operator:
         rows = operator_rows(args.seed, args.episodes)

@@ -1,5 +1,6 @@
 """scripts/cube_failures.py's classification on a real CubeStack operator episode (full teleop
-stack): the demonstration sets blue on red; cut short it is still held or never lifted."""
+stack): the demonstration sets blue on red; cut short it is still held or never lifted; with
+destinations its whole carry anchors to red."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from vihateleop_envs.demos.collect import collect
+from vihateleop_envs.demos.convert import convert
 from vihateleop_envs.demos.format import episode_path, read_episode
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "cube_failures.py"
@@ -41,6 +43,10 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     carry_steps = int(script.carried(p["pinch"], p["blue"]).sum())
     anchors = ["yellow"] * 10 + ["red"] * (len(states) - 10)  # yellow before the lift only
     assert carry_steps > 20 and classify(states, 0.05, anchors)["carry_anchor"] == {"red": carry_steps}
+    convert(tmp_path / "raw", tmp_path / "data", progress=False)
+    demos = script.demo_carry_anchors(tmp_path / "data")["carry_anchor"]  # from the point clouds, as at training
+    assert sum(demos["nearest"].values()) == sum(demos["place_on"].values()) == carry_steps
+    assert demos["place_on"] == {"red": carry_steps}
     assert classify(states[:40], 0.05)["outcome"] == "never_lifted"
     carried = (states[:, 12] > 0.045).nonzero()[0]
     assert classify(states[: carried[5]], 0.05)["outcome"] == "still_held"
