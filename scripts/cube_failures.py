@@ -11,6 +11,8 @@ classifies each episode by what happened to the blue cube, the first to place:
 - `wrong_cube`: the first cube lifted 2 cm was not blue;
 - `never_lifted`: blue never rose 2 cm;
 - `set_on_red`: blue ended on red within the task's 8 mm (its `stacked` term);
+- `knocked_off`: blue left the hand set on red (within 8 mm of its axis, 5 mm of its stacked
+  height) but did not stay there;
 - `off_target`: blue came to rest lifted off the table (on red's edge, tilted) or on the table,
   more than 8 mm from red's axis: `blue_final_offset_mm` says how far;
 - `still_held`: blue still in the hand at the end.
@@ -89,6 +91,7 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
     in_hand = np.linalg.norm(pinch - blue, axis=1) < HELD_M
     held = carried(pinch, blue)
     final_offset = float(offset[-1])
+    released = release(blue, red, height, in_hand, held)
     if first is not None and first[1] != "blue":
         outcome = "wrong_cube"
     elif not len(lifted["blue"]):
@@ -97,6 +100,8 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
         outcome = "still_held"
     elif final_offset < 0.008 and abs(height[-1]) < 0.005:
         outcome = "set_on_red"
+    elif released["release_offset_mm"] is not None and released["release_offset_mm"] < 8 and abs(released["release_height_mm"]) < 5:
+        outcome = "knocked_off"
     else:
         outcome = "off_target"
     out = {
@@ -107,7 +112,7 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
         "in_hand_offset_mm": round(in_hand_offset_mm(pinch, blue, held), 1) if held.any() else None,
-        **release(blue, red, height, in_hand, held),
+        **released,
     }
     if anchors is not None:
         out["carry_anchor"] = dict(Counter(a for a, h in zip(anchors, held) if h))

@@ -47,6 +47,9 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     demos = script.demo_carry_anchors(tmp_path / "data")["carry_anchor"]  # from the point clouds, as at training
     assert sum(demos["nearest"].values()) == sum(demos["place_on"].values()) == carry_steps
     assert demos["place_on"] == {"red": carry_steps}
+    knocked = states.copy()
+    knocked[-5:, 10] += 0.05  # blue pushed 5 cm off red after it was set down
+    assert classify(knocked, 0.05)["outcome"] == "knocked_off"
     assert classify(states[:40], 0.05)["outcome"] == "never_lifted"
     carried = (states[:, 12] > 0.045).nonzero()[0]
     assert classify(states[: carried[5]], 0.05)["outcome"] == "still_held"
