@@ -135,7 +135,7 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     if rule.place_on is not None:
         destination = np.asarray(rule.place_on)
         carrying = visible & ~resting & (distance < rule.held_m) & (destination >= 0)
-        carrying &= np.take_along_axis(visible, np.maximum(destination, 0)[None].repeat(len(points), 0), axis=1)
+        carrying &= visible[:, np.maximum(destination, 0)]  # its destination in view
         held = np.argmin(np.where(carrying, distance, np.inf), axis=1)
         placing = carrying.any(axis=1)
         chosen = np.where(placing, destination[held], chosen)

@@ -242,7 +242,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             if self.action_space != "flange" or self.n_obs_steps != 1 or not self.point_colour or not self.scene_context:
                 raise ValueError("object_anchor_colours takes flange positions relative to objects found by colour: it needs "
                                  "action_space 'flange', n_obs_steps 1, point_colour and scene_context")  # fmt: skip
-            self.anchor_rule  # noqa: B018  (validates the colours and the reference)
+            self.anchor_rule  # noqa: B018  (validates the colours, the reference and the destinations)
         if self.min_max_floor < 0:
             raise ValueError(f"min_max_floor must be >= 0, got {self.min_max_floor}")
         if self.prediction_type not in ("epsilon", "sample"):
