@@ -26,8 +26,8 @@ last step it was within 4 cm of the pinch point, after a carry): its horizontal 
 axis (`release_offset_mm`), its height above its stacked height (`release_height_mm`: dropped
 high, or set down) and how far it had been carried from where it started (`carry_mm`: a short
 carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
-the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET` prints the
-same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
+the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET`
+prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles; and the carry's anchors
 in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
 from their point clouds as at training (`vihateleop_policy/anchors.py`).
@@ -270,10 +270,10 @@ def demo_carry_anchors(dataset: Path) -> dict:
         p = positions(np.asarray(rows["observation.environment_state"]))
         held = carried(p["pinch"], p["blue"])
         cloud, rgb = np.asarray(rows["observation.point_cloud"]), np.asarray(rows["observation.point_cloud_rgb"])
-        start = (np.repeat(cloud[:1], len(cloud), 0), np.repeat(rgb[:1], len(rgb), 0))
-        flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float), arm_joints=False)
+        start = (np.repeat(cloud[:1], held.sum(), 0), np.repeat(rgb[:1], held.sum(), 0))  # the episode's first cloud
+        flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float)[held], arm_joints=False)
         for name, rule in rules.items():
-            _, onehot = choose_anchors(cloud[held], rgb[held], start[0][held], start[1][held], flange[held], rule)
+            _, onehot = choose_anchors(cloud[held], rgb[held], *start, flange, rule)
             counts[name].update(CUBES[k] if onehot[i].any() else "none" for i, k in enumerate(onehot.argmax(1)))
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()}}
 
