@@ -30,7 +30,9 @@ the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `-
 prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles; and the carry's anchors
 in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
-from their point clouds as at training (`vihateleop_policy/anchors.py`).
+from their point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
+over red, how far red's anchor has moved from its first centroid as red is hidden, as seen and
+latched (`release_anchor_drift`).
 
 How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
@@ -250,21 +252,26 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
             "p75": round(q75, 1), "p90": round(q90, 1), "max": round(float(medians.max()), 1)}}  # fmt: skip
 
 
-def demo_carry_anchors(dataset: Path) -> dict:
+def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     """The anchor's colour over the demonstrations' carry steps (`carried`) under CubeStack's
-    nearest-resting rule and with its destinations (blue on red, yellow on blue): steps per colour."""
+    nearest-resting rule and with its destinations (blue on red, yellow on blue): steps per colour.
+    And at the last carry step over red (blue within 3 cm of its axis), where blue is let go: red's
+    visible points then and at the start, and how far (mm, horizontal) its anchor lies from its
+    first centroid, as seen then and latched (`latch_fraction`): quartiles over the episodes."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
     from vihateleop_policy.action_space import FlangeKinematics
-    from vihateleop_policy.anchors import AnchorRule, choose_anchors
+    from vihateleop_policy.anchors import AnchorRule, choose_anchors, latched_column, object_centroids
 
     colours = tuple(COLOURS[name][:3] for name in CUBES)
     rules = {"nearest": AnchorRule(colours), "place_on": AnchorRule(colours, place_on=(-1, 0, 1))}
+    latching = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction)
     columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
     kinematics, counts = FlangeKinematics(), {name: Counter() for name in rules}
+    drift: dict[str, list] = {"red_points_start": [], "red_points_release": [], "seen_mm": [], "latched_mm": []}
     for e in np.unique(episode):
         rows = table[np.flatnonzero(episode == e)]
         p = positions(np.asarray(rows["observation.environment_state"]))
@@ -275,7 +282,18 @@ def demo_carry_anchors(dataset: Path) -> dict:
         for name, rule in rules.items():
             _, onehot = choose_anchors(cloud[held], rgb[held], *start, flange, rule)
             counts[name].update(CUBES[k] if onehot[i].any() else "none" for i, k in enumerate(onehot.argmax(1)))
-    return {"carry_anchor": {k: dict(v) for k, v in counts.items()}}
+        over_red = np.flatnonzero(held & (np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03))
+        if len(over_red):
+            t, red = over_red[-1], CUBES.index("red")
+            centroids, n = object_centroids(cloud[[0, t]], rgb[[0, t]], latching)
+            latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching)[t, red]
+            drift["red_points_start"].append(n[0, red])
+            drift["red_points_release"].append(n[1, red])
+            drift["seen_mm"].append(1000 * np.linalg.norm((centroids[1, red] - centroids[0, red])[:2]))
+            drift["latched_mm"].append(1000 * np.linalg.norm((latched - centroids[0, red])[:2]))
+    quartiles = {k: dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(v, [25, 50, 75, 90]), 1).tolist())) for k, v in drift.items()}
+    return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
+            "release_anchor_drift": {"episodes": len(drift["seen_mm"]), "latch_fraction": latch_fraction, **quartiles}}  # fmt: skip
 
 
 def main() -> None:

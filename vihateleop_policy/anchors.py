@@ -41,6 +41,17 @@ the anchor at every new chunk the same way and adds it back to the chunk's posit
 (`PolicyRunner`); the last chunk's unexecuted predictions, which the new chunk is cross-faded from,
 are moved into the new anchor's terms first. Requires n_obs_steps 1 (one anchor per window).
 
+A resting object's visible centroid moves as it is occluded: on CubeStack, with blue held over
+red, red shows a median 26 of the 175 points it shows at the start, and its centroid has moved
+5.9 mm (median, 9.9 p90) from where it was, which the place inherits. With `latch_fraction` f a
+resting anchor's position is instead its latched centroid (`LatchedCentroids`): the centroid at
+the latest observation where it was resting and seen well,
+
+    well_seen(k) = resting(k)  and  n_k >= max(min_points, f n0_k)      (n0: its points at the start)
+
+unless the current centroid has moved more than `latch_max_m` from it in the table plane (the
+object was pushed). Objects not resting (held, stacked) anchor at their current centroid.
+
 On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where
 the unanchored ones were 8 mm off, and complete towers (results/benchmark/README.md, "Object
 anchors").
@@ -62,7 +73,9 @@ class AnchorRule:
     the rise above its starting height (m) that makes it no longer resting, whether the state
     gains every object's offset from the anchor, and optionally each object's destination
     (`place_on`, indices, -1 for none) with the horizontal distance from the pinch point (m)
-    within which a lifted object counts as held."""
+    within which a lifted object counts as held, and optionally the fraction of its starting
+    points that makes a resting object seen well enough to latch its centroid (0: no latching)
+    with the horizontal move (m) past which the latched centroid is dropped."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -72,6 +85,8 @@ class AnchorRule:
     offsets: bool = False
     place_on: tuple[int, ...] | None = None
     held_m: float = 0.04
+    latch_fraction: float = 0.0
+    latch_max_m: float = 0.025
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -87,6 +102,8 @@ class AnchorRule:
                 raise ValueError(f"anchor place_on must give each of the {n} objects another object's index or -1, got {self.place_on}")
             if not self.held_m > 0:
                 raise ValueError(f"anchor held_m must be positive, got {self.held_m}")
+        if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
+            raise ValueError(f"anchor latch_fraction must lie in [0, 1] and latch_max_m be positive, got {self.latch_fraction}, {self.latch_max_m}")
 
     @property
     def n_objects(self) -> int:
@@ -115,17 +132,71 @@ def pinch_reference(flange_pose: np.ndarray, rule: AnchorRule) -> np.ndarray:
     return flange_pose[:, :3] + R @ np.asarray(rule.reference_m, dtype=float)
 
 
-def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray, start_rgb: np.ndarray,
-                   flange_pose: np.ndarray, rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """The anchor of each observation (module docstring): clouds and colours now (B, N, 3) and at
-    the episode's start (B, N, 3), flange poses (B, >=9) -> anchor positions (B, 3) and the state
-    columns it adds (B, `rule.n_features`): one-hot colour, then with `rule.offsets` the objects'
-    offsets from the anchor."""
-    centroids, counts = object_centroids(points, rgb, rule)
-    start, start_counts = object_centroids(start_points, start_rgb, rule)
+def resting_objects(centroids: np.ndarray, counts: np.ndarray, start: np.ndarray, start_counts: np.ndarray,
+                    rule: AnchorRule) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Centroids and counts now and at the episode's start ((B, K, 3), (B, K)) -> which objects are
+    visible and which of those are resting (module docstring), both (B, K)."""
     visible = counts >= rule.min_points
     start_z = np.where(start_counts >= rule.min_points, start[..., 2], np.inf)
-    resting = visible & (centroids[..., 2] <= start_z + rule.lift_m)
+    return visible, visible & (centroids[..., 2] <= start_z + rule.lift_m)
+
+
+class LatchedCentroids:
+    """Each object's centroid at the latest observation where it was resting and seen well
+    (module docstring), for a batch of episodes observed step by step: `update` with every
+    observation, in order, from the episode's first. NaN for an object not yet seen well."""
+
+    def __init__(self, rule: AnchorRule) -> None:
+        self.rule = rule
+        self.centroids: np.ndarray | None = None
+        self._start: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        self.centroids, self._start = None, None
+
+    def update(self, points: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+        """One observation's clouds and colours (B, N, 3) -> the latched centroids (B, K, 3)."""
+        return self.observe(*object_centroids(points, rgb, self.rule))
+
+    def observe(self, centroids: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """`update` from the observation's object centroids and counts ((B, K, 3), (B, K))."""
+        if self._start is None:
+            self._start = (centroids, counts)
+            self.centroids = np.full_like(centroids, np.nan)
+        _, resting = resting_objects(centroids, counts, *self._start, self.rule)
+        well_seen = resting & (counts >= self.rule.latch_fraction * self._start[1])
+        self.centroids = np.where(well_seen[..., None], centroids, self.centroids)
+        return self.centroids
+
+
+def latched_column(points: np.ndarray, rgb: np.ndarray, episode_index: np.ndarray, rule: AnchorRule,
+                   chunk: int = 4096) -> np.ndarray:  # fmt: skip
+    """Every frame's latched centroids (F, K, 3) for a table of clouds and colours (F, N, 3) whose
+    frames are in order within each episode (`episode_index` (F,)), as `LatchedCentroids` gives
+    them at rollout."""
+    centroids = np.empty((len(points), rule.n_objects, 3))
+    counts = np.empty((len(points), rule.n_objects), dtype=np.int64)
+    for s in range(0, len(points), chunk):
+        centroids[s : s + chunk], counts[s : s + chunk] = object_centroids(points[s : s + chunk], rgb[s : s + chunk], rule)
+    out, latch = np.empty_like(centroids), LatchedCentroids(rule)
+    for i in range(len(points)):
+        if i == 0 or episode_index[i] != episode_index[i - 1]:
+            latch.reset()
+        out[i] = latch.observe(centroids[i : i + 1], counts[i : i + 1])[0]
+    return out
+
+
+def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray, start_rgb: np.ndarray,
+                   flange_pose: np.ndarray, rule: AnchorRule, latched: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The anchor of each observation (module docstring): clouds and colours now (B, N, 3) and at
+    the episode's start (B, N, 3), flange poses (B, >=9), with `rule.latch_fraction` the latched
+    centroids (B, K, 3) -> anchor positions (B, 3) and the state columns it adds
+    (B, `rule.n_features`): one-hot colour, then with `rule.offsets` the objects' offsets from the
+    anchor."""
+    if rule.latch_fraction > 0 and latched is None:
+        raise ValueError("this anchor rule latches resting objects' centroids: choose_anchors needs their latched centroids")
+    centroids, counts = object_centroids(points, rgb, rule)
+    visible, resting = resting_objects(centroids, counts, *object_centroids(start_points, start_rgb, rule), rule)
     reference = pinch_reference(flange_pose, rule)
     distance = np.linalg.norm(np.nan_to_num(centroids[..., :2]) - reference[:, None, :2], axis=-1)
     candidates = np.where(resting.any(axis=1, keepdims=True), resting, visible)
@@ -141,6 +212,9 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
         chosen = np.where(placing, destination[held], chosen)
         found |= placing
     anchor = np.where(found[:, None], np.nan_to_num(centroids[rows, chosen]), 0.0)
+    if rule.latch_fraction > 0:
+        held_still = np.linalg.norm(latched[rows, chosen, :2] - anchor[:, :2], axis=-1) <= rule.latch_max_m  # False where NaN
+        anchor = np.where((found & resting[rows, chosen] & held_still)[:, None], latched[rows, chosen], anchor)
     onehot = np.zeros((len(points), rule.n_objects))
     onehot[rows[found], chosen[found]] = 1.0
     if not rule.offsets:
@@ -169,15 +243,17 @@ def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, fea
 def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:
     """A copy of a raw (unnormalised) flange-space batch of windows (torch tensors) in its anchors'
     terms, and the anchors (B, 3): each window's anchor chosen from its last observation's cloud
-    and the episode's first (`.episode_start`), its state and action positions taken relative to
-    it, its state given the anchor's columns (`anchor_window`)."""
+    and the episode's first (`.episode_start`) (and its latched centroids, `LATCHED_CENTROIDS`,
+    with a latching rule), its state and action positions taken relative to it, its state given
+    the anchor's columns (`anchor_window`)."""
     import torch
 
-    from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE
+    from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE
 
     state = batch[STATE].numpy()
+    latched = batch[LATCHED_CENTROIDS].numpy() if LATCHED_CENTROIDS in batch else None
     anchor, features = choose_anchors(batch[POINT_CLOUD][:, -1].numpy(), batch[POINT_RGB][:, -1].numpy(),
-                                    batch[SCENE_CLOUD].numpy(), batch[SCENE_RGB].numpy(), state[:, -1], rule)  # fmt: skip
+                                    batch[SCENE_CLOUD].numpy(), batch[SCENE_RGB].numpy(), state[:, -1], rule, latched)  # fmt: skip
     state, action = anchor_window(state, batch[ACTION].numpy(), anchor, features)
     return {**batch, STATE: torch.from_numpy(state), ACTION: torch.from_numpy(action)}, anchor
 

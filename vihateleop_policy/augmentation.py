@@ -23,7 +23,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from vihateleop_policy.configuration_vitac import ACTION, POINT_CLOUD, SCENE_CLOUD, STATE, TACTILE_POINTS
+from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, POINT_CLOUD, SCENE_CLOUD, STATE, TACTILE_POINTS
 
 
 def draw_shifts(n: int, radius_m: float, generator: torch.Generator | None = None) -> Tensor:
@@ -35,12 +35,12 @@ def draw_shifts(n: int, radius_m: float, generator: torch.Generator | None = Non
 
 def shift_scene(batch: dict[str, Tensor], shift_m: Tensor) -> dict[str, Tensor]:
     """A copy of a raw (unnormalised) flange-space training batch with window b's scene moved by
-    `shift_m[b]` (B, 3): cloud xyz and the scene context's, taxel xyz, and the flange position,
-    the first three columns of `observation.state` and `action`."""
+    `shift_m[b]` (B, 3): cloud xyz and the scene context's, taxel xyz, latched anchor centroids,
+    and the flange position, the first three columns of `observation.state` and `action`."""
     out = dict(batch)
-    for key in (POINT_CLOUD, SCENE_CLOUD, TACTILE_POINTS):
+    for key in (POINT_CLOUD, SCENE_CLOUD, TACTILE_POINTS, LATCHED_CENTROIDS):
         if key in batch:
-            points = batch[key].clone()  # (B, T, N, C) windows, (B, N, C) the episode's first cloud
+            points = batch[key].clone()  # (B, T, N, C) windows, (B, N, C) the episode's first cloud, (B, K, 3)
             points[..., :3] += shift_m.view(-1, *([1] * (points.dim() - 2)), 3).to(points.dtype)
             out[key] = points
     for key in (STATE, ACTION):

@@ -20,6 +20,9 @@ SCENE_CLOUD = "observation.point_cloud.episode_start"
 queues provide it; it is not a dataset column."""
 SCENE_RGB = "observation.point_cloud_rgb.episode_start"
 """The colours of `SCENE_CLOUD` (with `point_colour`)."""
+LATCHED_CENTROIDS = "observation.point_cloud.latched_centroids"
+"""Each anchor object's latched centroid (K, 3) at the window's last observation
+(`object_anchor_latch_fraction`): the data loader computes it from the episode's clouds so far."""
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -123,6 +126,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_place_on: for each of object_anchor_colours, the index of the object it is
             set on (-1: none); while the hand holds an object its destination is the anchor
             (CubeStack: [-1, 0, 1], blue on red, yellow on blue).
+        object_anchor_latch_fraction: f > 0 anchors at a resting object's centroid as last seen
+            with at least f of its starting points (while it moved less than 2.5 cm since), not as
+            seen now: an occluded object's centroid moves (`anchors.py`). 0: as seen now.
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -179,6 +185,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_reference_m: list[float] = field(default_factory=lambda: [0.023, -0.032, 0.155])
     object_anchor_offsets: bool = False
     object_anchor_place_on: list[int] | None = None
+    object_anchor_latch_fraction: float = 0.0
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -315,7 +322,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         place_on = None if self.object_anchor_place_on is None else tuple(int(k) for k in self.object_anchor_place_on)
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
-                          place_on=place_on)  # fmt: skip
+                          place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -123,6 +123,7 @@ class WindowDataset(torch.utils.data.Dataset):
         self._start = np.repeat(starts, lengths)
         self._end = np.repeat(ends, lengths)
         self._deltas = {k: np.asarray(d, dtype=np.int64) for k, d in spec.delta_indices().items()}
+        self._frame_keys: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.arrays["index"])
@@ -135,6 +136,13 @@ class WindowDataset(torch.utils.data.Dataset):
             raise ValueError(f"transforming {key} gave {len(column)} rows for {len(self.arrays[key])} frames")
         self.arrays[key] = np.ascontiguousarray(column)
 
+    def add_frame_column(self, key: str, values: np.ndarray) -> None:
+        """A per-frame column (N, ...) derived from the table, given with each window's frame (B, ...)."""
+        if len(values) != len(self):
+            raise ValueError(f"column {key} has {len(values)} rows for {len(self)} frames")
+        self.arrays[key] = np.ascontiguousarray(values)
+        self._frame_keys = (*self._frame_keys, key)
+
     def batch(self, indices: Sequence[int] | np.ndarray) -> dict[str, torch.Tensor]:
         """Windows for many frames: each windowed key (B, T, ...), `<key>_is_pad` (B, T)."""
         idx = np.asarray(indices, dtype=np.int64)
@@ -146,7 +154,7 @@ class WindowDataset(torch.utils.data.Dataset):
             out[f"{key}_is_pad"] = torch.from_numpy((query < start) | (query >= end))
         for key in self.spec.episode_start_keys:
             out[f"{key}.episode_start"] = torch.from_numpy(self.arrays[key][self._start[idx]])
-        for key in ("episode_index", "frame_index", "index"):
+        for key in ("episode_index", "frame_index", "index", *self._frame_keys):
             out[key] = torch.from_numpy(self.arrays[key][idx])
         return out
 

@@ -147,6 +147,9 @@ class PolicyRunner:
 
             stats = next(step for step in self.post.steps if isinstance(step, UnnormalizerProcessorStep)).stats["action"]
             self._position_range = (np.asarray(stats["max"]) - np.asarray(stats["min"]))[:3]
+            from vihateleop_policy.anchors import LatchedCentroids
+
+            self._latched = LatchedCentroids(self.anchors)
 
     @property
     def modality(self) -> str:
@@ -171,6 +174,8 @@ class PolicyRunner:
         self._episode_noise = None
         self._start_cloud = None
         self._anchor = None
+        if self.anchors is not None:
+            self._latched.reset()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Batched env observations (W, ...) -> joint targets (W, A) float32 (a flange-space policy's
@@ -203,14 +208,16 @@ class PolicyRunner:
     def _anchored_state(self, observation: dict[str, np.ndarray], state: np.ndarray, new_chunk: bool) -> np.ndarray:
         """The flange state relative to the anchor of the current chunk, its columns appended;
         at a new chunk the anchor is chosen anew (`anchors.choose_anchors`) and the last chunk's
-        unexecuted predictions, which the new chunk is blended from, are moved to its terms."""
+        unexecuted predictions, which the new chunk is blended from, are moved to its terms. The
+        latched centroids are updated at every observation."""
         from vihateleop_policy.anchors import anchor_state, choose_anchors
 
         cloud, rgb = np.asarray(observation["point_cloud"]), np.asarray(observation["point_cloud_rgb"])
         if self._start_cloud is None:
             self._start_cloud = (cloud.copy(), rgb.copy())
+        latched = self._latched.update(cloud, rgb)  # every observation, as the data loader's column
         if new_chunk:
-            anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors)
+            anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors, latched)
             if self._anchor is not None:
                 delta = np.zeros((len(anchor), self.policy.config.output_features["action"].shape[0]))
                 delta[:, :3] = 2 * (self._anchor - anchor) / self._position_range

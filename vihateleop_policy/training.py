@@ -44,10 +44,12 @@ from diffusers.optimization import get_cosine_schedule_with_warmup
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.action_space import FlangeKinematics
-from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchored_statistics
+from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchored_statistics, latched_column
 from vihateleop_policy.augmentation import draw_shifts, shift_scene, widen_positions
 from vihateleop_policy.checkpoints import publish_final, readable_state, resume_differences, write_checkpoint
-from vihateleop_policy.configuration_vitac import ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features
+from vihateleop_policy.configuration_vitac import (
+    ACTION, ENV_STATE, LATCHED_CENTROIDS, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features,
+)
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -241,6 +243,9 @@ class Trainer:
             column = self.dataset.arrays[k].astype(np.float64)
             stats[k] = {s: torch.as_tensor(getattr(column, s)(axis=0), dtype=torch.float32) for s in ("min", "max", "mean", "std")}
         self.anchors = self.policy_cfg.anchor_rule
+        if self.anchors is not None and self.anchors.latch_fraction > 0:
+            a = self.dataset.arrays
+            self.dataset.add_frame_column(LATCHED_CENTROIDS, latched_column(a[POINT_CLOUD], a[POINT_RGB], a["episode_index"], self.anchors))
         if self.anchors is not None:  # positions relative to each window's anchor: statistics of the anchored windows
             stats.update(anchored_statistics(self.dataset, self.train_frames, self.anchors))
         if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]

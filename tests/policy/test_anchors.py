@@ -14,8 +14,10 @@ from vihateleop_envs.demos.convert import convert
 from vihateleop_envs.demos.format import episode_path, read_episode
 from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
 from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FlangeKinematics
-from vihateleop_policy.anchors import AnchorRule, anchor_batch, anchor_window, choose_anchors, object_centroids, pinch_reference
-from vihateleop_policy.configuration_vitac import ACTION, STATE
+from vihateleop_policy.anchors import (
+    AnchorRule, LatchedCentroids, anchor_batch, anchor_window, choose_anchors, latched_column, object_centroids, pinch_reference,
+)
+from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, STATE
 from vihateleop_policy.probe import privileged_layout
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
 from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
@@ -132,6 +134,65 @@ def test_a_held_object_is_anchored_to_its_destination_not_the_nearest_resting_on
             AnchorRule(colours3, place_on=bad)
 
 
+def test_a_latched_anchor_keeps_the_occluded_cubes_centroid_as_last_seen_well(cube_demos):
+    """Real episode: while blue is held over red, red's visible centroid moves (blue hides its top);
+    its latched centroid stays put, within 5 mm of where red was first seen; the column the data loader
+    builds is the rollout's step-by-step latch; objects not resting anchor as seen."""
+    arrays = read_episode(episode_path(cube_demos / "raw", 0)).arrays
+    truth = arrays["observation.privileged_state"]
+    pinch, blue_c, red_c = truth[:, 0:3], *(truth[:, privileged_layout("CubeStack", f"{c}_cube")[0]] for c in ("blue", "red"))
+    cloud, rgb = arrays["observation.point_cloud"], arrays["observation.point_cloud_rgb"]
+    T, red, blue = len(cloud), CUBES.index("red"), CUBES.index("blue")
+    placing = AnchorRule(RULE.colours, place_on=(-1, red, blue))
+    latching = AnchorRule(RULE.colours, place_on=(-1, red, blue), latch_fraction=0.35)
+    latch = LatchedCentroids(latching)
+    stepwise = np.stack([latch.update(cloud[t : t + 1], rgb[t : t + 1])[0] for t in range(T)])
+    column = latched_column(cloud, rgb, np.zeros(T, dtype=int), latching)
+    np.testing.assert_array_equal(column, stepwise)
+    flange = FlangeKinematics().state(arrays["observation.agent_pos"].astype(float), arm_joints=False)
+    start = (np.repeat(cloud[:1], T, 0), np.repeat(rgb[:1], T, 0))
+    seen, onehot = choose_anchors(cloud, rgb, *start, flange, placing)
+    latched, onehot_latched = choose_anchors(cloud, rgb, *start, flange, latching, column)
+    np.testing.assert_array_equal(onehot_latched, onehot)  # the same object, maybe another position
+    over_red = (blue_c[:, 2] > 0.045) & (np.linalg.norm(pinch - blue_c, axis=1) < 0.03)
+    over_red &= np.linalg.norm((blue_c - red_c)[:, :2], axis=1) < 0.03
+    assert over_red.sum() > 5 and np.all(onehot[over_red].argmax(1) == red)
+    first = object_centroids(cloud[:1], rgb[:1], RULE)[0][0, red]
+    moved = np.linalg.norm((seen - first)[over_red, :2], axis=1)
+    held = np.linalg.norm((latched - first)[over_red, :2], axis=1)
+    assert held.max() < 0.005 and np.ptp(held) < 0.001  # seen well before blue came over it
+    assert moved.max() > 2 * held.max() + 0.002 and np.ptp(moved) > 0.005
+    not_resting = onehot.argmax(1) == blue
+    not_resting &= blue_c[:, 2] > 0.045  # blue stacked or held: yellow's destination, anchored as seen
+    np.testing.assert_array_equal(latched[not_resting], seen[not_resting])
+    with pytest.raises(ValueError, match="latched centroids"):
+        choose_anchors(cloud[:1], rgb[:1], *start, flange[:1], latching)
+
+
+def test_a_latched_centroid_is_dropped_when_the_object_has_moved():
+    """Synthetic: a cube seen well, then by 3 points (occluded): the anchor stays where it was seen
+    well when the few points lie 1 cm off, follows them 3 cm off (pushed)."""
+    rule = AnchorRule(((1.0, 0.0, 0.0),), reference_m=(0.0, 0.0, 0.0), latch_fraction=0.5)
+    cube = np.array([0.5, 0.0, 0.03])
+    well = np.repeat(cube[None], 10, 0)[None]
+    colours = np.tile([1.0, 0, 0], (10, 1))[None]
+    flange = np.zeros((1, 9))
+    flange[0, :3], flange[0, 3], flange[0, 7] = [0.5, 0.0, 0.3], 1.0, 1.0
+    for shift, expected in ((0.01, cube), (0.03, cube + [0.03, 0, 0])):
+        latch = LatchedCentroids(rule)
+        latch.update(well, colours)
+        few = well.copy()
+        few[0, :3, 0] += shift
+        hidden = colours.copy()
+        hidden[0, 3:] = 0.5
+        latched = latch.update(few, hidden)
+        np.testing.assert_allclose(latched[0, 0], cube)  # 3 of 10 points: not seen well
+        np.testing.assert_allclose(choose_anchors(few, hidden, well, colours, flange, rule, latched)[0][0], expected)
+    for bad in (dict(latch_fraction=1.5), dict(latch_fraction=0.5, latch_max_m=0.0)):
+        with pytest.raises(ValueError, match="latch_fraction"):
+            AnchorRule(rule.colours, **bad)
+
+
 def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_demos, tmp_path):
     train = TrainConfig(steps=4, batch_size=8, checkpoint_every=4, log_every=2, holdout_episodes=1)
     trainer = Trainer(cube_demos / "data", tmp_path / "run", "vision", TINY, train, "cpu")
@@ -160,6 +221,17 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     offsets = Trainer(cube_demos / "data", tmp_path / "offsets", "vision", TINY | dict(object_anchor_offsets=True),
                       TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
     assert offsets.policy_cfg.input_features[STATE].shape == (FLANGE_ACTION_DIM + 4 * len(CUBES),)
+    latching = Trainer(cube_demos / "data", tmp_path / "latched", "vision", TINY | dict(object_anchor_latch_fraction=0.35),
+                       TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
+    frames = latching.train_frames[::7]
+    column = latching.dataset.batch(frames)[LATCHED_CENTROIDS].numpy()
+    episode = latching.dataset.arrays["episode_index"]
+    a = latching.dataset.arrays
+    expected = latched_column(a["observation.point_cloud"], a["observation.point_cloud_rgb"], episode, latching.policy_cfg.anchor_rule)
+    np.testing.assert_array_equal(column, expected[frames])
+    latching.run(progress=False)
+    [result] = run_episodes(tmp_path / "latched" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
+    assert result.n_steps == 8
     for bad in (dict(action_space="joints"), dict(n_obs_steps=2, horizon=8), dict(scene_context=False)):
         with pytest.raises(TrainingError, match="object_anchor_colours"):
             Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
