@@ -31,8 +31,8 @@ prints the same offset for the demonstrations of a LeRobot dataset recorded with
 (`observation.environment_state`): the per-episode medians' quartiles; and the carry's anchors
 in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
 from their point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
-over red, how far red's anchor has moved from its first centroid as red is hidden, as seen and
-latched (`release_anchor_drift`).
+over red, how far red's anchor is from its true centre as red is hidden, as seen and latched
+(`release_anchor_error`).
 
 How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
@@ -256,8 +256,10 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     """The anchor's colour over the demonstrations' carry steps (`carried`) under CubeStack's
     nearest-resting rule and with its destinations (blue on red, yellow on blue): steps per colour.
     And at the last carry step over red (blue within 3 cm of its axis), where blue is let go: red's
-    visible points then and at the start, and how far (mm, horizontal) its anchor lies from its
-    first centroid, as seen then and latched (`latch_fraction`): quartiles over the episodes."""
+    visible points then and at the start, and its anchor's horizontal error from red's true centre
+    (mm) at the start, as seen then and latched (`latch_fraction`): each error's spread about its
+    mean over the episodes (|e - mean e|; the mean is a bias the policy learns, the spread is not):
+    quartiles."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
@@ -271,7 +273,8 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
     kinematics, counts = FlangeKinematics(), {name: Counter() for name in rules}
-    drift: dict[str, list] = {"red_points_start": [], "red_points_release": [], "seen_mm": [], "latched_mm": []}
+    drift: dict[str, list] = {"red_points_start": [], "red_points_release": []}
+    errors: dict[str, list] = {"start": [], "seen": [], "latched": []}
     for e in np.unique(episode):
         rows = table[np.flatnonzero(episode == e)]
         p = positions(np.asarray(rows["observation.environment_state"]))
@@ -289,11 +292,13 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
             latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching)[t, red]
             drift["red_points_start"].append(n[0, red])
             drift["red_points_release"].append(n[1, red])
-            drift["seen_mm"].append(1000 * np.linalg.norm((centroids[1, red] - centroids[0, red])[:2]))
-            drift["latched_mm"].append(1000 * np.linalg.norm((latched - centroids[0, red])[:2]))
+            for name, anchor in (("start", centroids[0, red]), ("seen", centroids[1, red]), ("latched", latched)):
+                errors[name].append(1000 * (anchor - p["red"][t])[:2])
+    for name, e in errors.items():
+        drift[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
     quartiles = {k: dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(v, [25, 50, 75, 90]), 1).tolist())) for k, v in drift.items()}
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
-            "release_anchor_drift": {"episodes": len(drift["seen_mm"]), "latch_fraction": latch_fraction, **quartiles}}  # fmt: skip
+            "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction, **quartiles}}  # fmt: skip
 
 
 def main() -> None:

@@ -48,9 +48,8 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     demos = summary["carry_anchor"]  # from the point clouds, as at training
     assert sum(demos["nearest"].values()) == sum(demos["place_on"].values()) == carry_steps
     assert demos["place_on"] == {"red": carry_steps}
-    drift = summary["release_anchor_drift"]  # blue over red hides most of it; its latched anchor stays nearer its start
-    assert drift["episodes"] == 1 and drift["red_points_release"]["median"] < 0.5 * drift["red_points_start"]["median"]
-    assert drift["latched_mm"]["median"] < drift["seen_mm"]["median"]
+    error = summary["release_anchor_error"]  # blue over red hides most of it
+    assert error["episodes"] == 1 and error["red_points_release"]["median"] < 0.5 * error["red_points_start"]["median"]
     knocked = states.copy()
     knocked[-5:, 10] += 0.05  # blue pushed 5 cm off red after it was set down
     assert classify(knocked, 0.05)["outcome"] == "knocked_off"

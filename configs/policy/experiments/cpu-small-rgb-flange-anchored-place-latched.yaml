@@ -1,9 +1,11 @@
 description: >
   cpu-small-rgb-flange-anchored-place (configs/policy/experiments/cpu-small-rgb-flange-anchored-place.yaml)
   with latched anchors (object_anchor_latch_fraction): a resting anchor's centroid as last seen with
-  at least 35% of its starting points. With blue held over red, red shows a median 26 of its 175
-  starting points and its visible centroid has moved 5.9 mm (median; 9.9 p90) from its start; the
-  stacking tolerance is 8 mm.
+  at least 35% of its starting points. Where the demonstrations let blue go over red, red shows a
+  median 25 of its 175 starting points, and its visible centroid's error from red's centre spreads
+  3.5 mm about its mean (median; 7.4 p90) where it spread 2.3 (4.0) at the start; latched, 2.2 (4.3)
+  (python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150). The stacking
+  tolerance is 8 mm.
 policy:
   point_colour: true
   action_space: flange
