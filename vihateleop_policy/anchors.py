@@ -41,16 +41,18 @@ the anchor at every new chunk the same way and adds it back to the chunk's posit
 (`PolicyRunner`); the last chunk's unexecuted predictions, which the new chunk is cross-faded from,
 are moved into the new anchor's terms first. Requires n_obs_steps 1 (one anchor per window).
 
-A resting object's visible centroid moves as it is occluded: on CubeStack, with blue held over
-red, red shows a median 26 of the 175 points it shows at the start, and its centroid has moved
-5.9 mm (median, 9.9 p90) from where it was, which the place inherits. With `latch_fraction` f a
+A resting object's visible centroid moves as it is occluded: where CubeStack's demonstrations let
+blue go over red, red shows a median 25 of the 175 points it shows at the start, and the error of
+its centroid from red's centre spreads 3.5 mm about its mean (median; 7.4 p90; 2.3 and 4.0 at the
+start), which the place inherits (`scripts/cube_failures.py --demos`). With `latch_fraction` f a
 resting anchor's position is instead its latched centroid (`LatchedCentroids`): the centroid at
 the latest observation where it was resting and seen well,
 
     well_seen(k) = resting(k)  and  n_k >= max(min_points, f n0_k)      (n0: its points at the start)
 
 unless the current centroid has moved more than `latch_max_m` from it in the table plane (the
-object was pushed). Objects not resting (held, stacked) anchor at their current centroid.
+object was pushed). Objects not resting (held, stacked) anchor at their current centroid. With
+f = 0.35 the spread at the release is 2.2 mm (4.3 p90), the unoccluded start's.
 
 On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where
 the unanchored ones were 8 mm off, and complete towers (results/benchmark/README.md, "Object
