@@ -239,7 +239,9 @@ def operator_rows(seed: int, episodes: int) -> list[dict]:
 
 
 def demo_in_hand_offsets(dataset: Path) -> dict:
-    """Per-episode median horizontal offset (mm) of the carried blue cube from the pinch point."""
+    """Per-episode median horizontal offset (mm) of the carried blue cube from the pinch point,
+    and the highest blue is carried over red (within 3 cm of its axis) above its stacked height
+    (`over_red_height_mm`, the hover height a policy's rows give as `release_height_mm`)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format(
@@ -247,9 +249,15 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
     p, episode = positions(np.asarray(table["observation.environment_state"])), np.asarray(table["episode_index"])
     held = carried(p["pinch"], p["blue"])
     medians = np.array([in_hand_offset_mm(p["pinch"], p["blue"], held & (episode == e)) for e in np.unique(episode) if (held & (episode == e)).any()])
-    q25, q50, q75, q90 = np.percentile(medians, [25, 50, 75, 90])
-    return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": {"p25": round(q25, 1), "median": round(q50, 1),
-            "p75": round(q75, 1), "p90": round(q90, 1), "max": round(float(medians.max()), 1)}}  # fmt: skip
+    over_red = held & (np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03)
+    height_mm = 1e3 * (p["blue"][:, 2] - p["red"][:, 2] - CUBE_M)
+    highest = np.array([height_mm[over_red & (episode == e)].max() for e in np.unique(episode) if (over_red & (episode == e)).any()])
+
+    def quartiles(v: np.ndarray) -> dict:
+        q = np.percentile(v, [25, 50, 75, 90])
+        return {"p25": round(q[0], 1), "median": round(q[1], 1), "p75": round(q[2], 1), "p90": round(q[3], 1), "max": round(float(v.max()), 1)}
+
+    return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": quartiles(medians), "over_red_height_mm": quartiles(highest)}
 
 
 def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:

@@ -48,6 +48,8 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     demos = summary["carry_anchor"]  # from the point clouds, as at training
     assert sum(demos["nearest"].values()) == sum(demos["place_on"].values()) == carry_steps
     assert demos["place_on"] == {"red": carry_steps}
+    over_red = script.demo_in_hand_offsets(tmp_path / "data")["over_red_height_mm"]["max"]
+    assert 50 < over_red < 75  # the operator brings blue 6 cm over its target, then lowers it
     error = summary["release_anchor_error"]  # blue over red hides most of it
     assert error["episodes"] == 1 and error["red_points_release"]["median"] < 0.5 * error["red_points_start"]["median"]
     knocked = states.copy()
