@@ -28,7 +28,8 @@ high, or set down) and how far it had been carried from where it started (`carry
 carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
 the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET`
 prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
-(`observation.environment_state`): the per-episode medians' quartiles; and the carry's anchors
+(`observation.environment_state`): the per-episode medians' quartiles, with how high they carry
+blue over red (`over_red_height_mm`); and the carry's anchors
 in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
 from their point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
 over red, how far red's anchor is from its true centre as red is hidden, as seen and latched
@@ -281,7 +282,7 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
     kinematics, counts = FlangeKinematics(), {name: Counter() for name in rules}
-    drift: dict[str, list] = {"red_points_start": [], "red_points_release": []}
+    at_release: dict[str, list] = {"red_points_start": [], "red_points_release": []}
     errors: dict[str, list] = {"start": [], "seen": [], "latched": []}
     for e in np.unique(episode):
         rows = table[np.flatnonzero(episode == e)]
@@ -298,13 +299,13 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
             t, red = over_red[-1], CUBES.index("red")
             centroids, n = object_centroids(cloud[[0, t]], rgb[[0, t]], latching)
             latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching)[t, red]
-            drift["red_points_start"].append(n[0, red])
-            drift["red_points_release"].append(n[1, red])
+            at_release["red_points_start"].append(n[0, red])
+            at_release["red_points_release"].append(n[1, red])
             for name, anchor in (("start", centroids[0, red]), ("seen", centroids[1, red]), ("latched", latched)):
                 errors[name].append(1000 * (anchor - p["red"][t])[:2])
     for name, e in errors.items():
-        drift[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
-    quartiles = {k: dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(v, [25, 50, 75, 90]), 1).tolist())) for k, v in drift.items()}
+        at_release[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
+    quartiles = {k: dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(v, [25, 50, 75, 90]), 1).tolist())) for k, v in at_release.items()}
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
             "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction, **quartiles}}  # fmt: skip
 
