@@ -239,6 +239,11 @@ def operator_rows(seed: int, episodes: int) -> list[dict]:
     return rows
 
 
+def quartiles(values) -> dict:
+    """The 25th, 50th, 75th and 90th percentiles of `values`, to 0.1."""
+    return dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(values, [25, 50, 75, 90]), 1).tolist()))
+
+
 def demo_in_hand_offsets(dataset: Path) -> dict:
     """Per-episode median horizontal offset (mm) of the carried blue cube from the pinch point,
     and the highest blue is carried over red (within 3 cm of its axis) above its stacked height
@@ -253,12 +258,8 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
     over_red = held & (np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03)
     height_mm = 1e3 * (p["blue"][:, 2] - p["red"][:, 2] - CUBE_M)
     highest = np.array([height_mm[over_red & (episode == e)].max() for e in np.unique(episode) if (over_red & (episode == e)).any()])
-
-    def quartiles(v: np.ndarray) -> dict:
-        q = np.percentile(v, [25, 50, 75, 90])
-        return {"p25": round(q[0], 1), "median": round(q[1], 1), "p75": round(q[2], 1), "p90": round(q[3], 1), "max": round(float(v.max()), 1)}
-
-    return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": quartiles(medians), "over_red_height_mm": quartiles(highest)}
+    return {"dataset": str(dataset), "episodes": len(medians), "in_hand_offset_mm": {**quartiles(medians), "max": round(float(medians.max()), 1)},
+            "over_red_height_mm": {**quartiles(highest), "max": round(float(highest.max()), 1)}}  # fmt: skip
 
 
 def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
@@ -305,9 +306,9 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
                 errors[name].append(1000 * (anchor - p["red"][t])[:2])
     for name, e in errors.items():
         at_release[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
-    quartiles = {k: dict(zip(("p25", "median", "p75", "p90"), np.round(np.percentile(v, [25, 50, 75, 90]), 1).tolist())) for k, v in at_release.items()}
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
-            "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction, **quartiles}}  # fmt: skip
+            "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction,
+                                     **{k: quartiles(v) for k, v in at_release.items()}}}  # fmt: skip
 
 
 def main() -> None:

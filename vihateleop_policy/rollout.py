@@ -149,7 +149,7 @@ class PolicyRunner:
             self._position_range = (np.asarray(stats["max"]) - np.asarray(stats["min"]))[:3]
             from vihateleop_policy.anchors import LatchedCentroids
 
-            self._latched = LatchedCentroids(self.anchors)
+            self._latched = LatchedCentroids(self.anchors) if self.anchors.latch_fraction > 0 else None
 
     @property
     def modality(self) -> str:
@@ -174,7 +174,7 @@ class PolicyRunner:
         self._episode_noise = None
         self._start_cloud = None
         self._anchor = None
-        if self.anchors is not None:
+        if self.anchors is not None and self._latched is not None:
             self._latched.reset()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -215,7 +215,7 @@ class PolicyRunner:
         cloud, rgb = np.asarray(observation["point_cloud"]), np.asarray(observation["point_cloud_rgb"])
         if self._start_cloud is None:
             self._start_cloud = (cloud.copy(), rgb.copy())
-        latched = self._latched.update(cloud, rgb)  # every observation, as the data loader's column
+        latched = None if self._latched is None else self._latched.update(cloud, rgb)  # every observation, as the data loader's column
         if new_chunk:
             anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors, latched)
             if self._anchor is not None:
