@@ -2,7 +2,7 @@
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
-        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -20,7 +20,10 @@ object sits off the pinch centre and their placing (which aims the object, as se
 target) makes up for it: demonstrations whose placing depends on where the object is in the hand.
 `--approach-offset-mm D` sets how far off the pre-grasp point the operators hover before they look
 and correct (uniform in +-D per axis, `OperatorConfig.approach_offset_m`; default 10): at 0 only
-their seeing and moving errors are left to correct.
+their seeing and moving errors are left to correct. `--place-height-spread-mm H` has them come in
+over each place target up to H mm higher than the task's carry height (uniform per place,
+`OperatorConfig.place_height_spread_m`): demonstrations that come down onto the target from a
+range of heights.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -61,6 +64,7 @@ from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
+OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m")  # OperatorConfig fields a collection may set
 def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / "collection.json"
     if path.is_file():
@@ -143,7 +147,7 @@ def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | No
 def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
                        parallel: str | None, backend: str, address: str | None,
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
-                       approach_offset_m: float | None = None) -> dict[str, Any]:  # fmt: skip
+                       approach_offset_m: float | None = None, place_height_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -171,24 +175,31 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             if not (math.isfinite(approach_offset_m) and 0 <= approach_offset_m <= 0.03):
                 raise ConfigError(f"--approach-offset-mm must lie in [0, 30], got {approach_offset_m * 1e3:g}")
             config["approach_offset_m"] = float(approach_offset_m)
-    elif haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None:
-        raise ConfigError("haptics, parallel, perturbation, grasp spread and approach offset are settings of the operator source "
-                          "(--source operator)")  # fmt: skip
+        if not (math.isfinite(place_height_spread_m) and 0 <= place_height_spread_m <= 0.1):
+            raise ConfigError(f"--place-height-spread-mm must lie in [0, 100], got {place_height_spread_m * 1e3:g}")
+        if place_height_spread_m > 0:  # absent at 0
+            config["place_height_spread_m"] = float(place_height_spread_m)
+    elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
+          or place_height_spread_m):
+        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset and place height spread are settings of "
+                          "the operator source (--source operator)")  # fmt: skip
     return config
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "expert", workers: int = 1, videos: int = 0,
             progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
             address: str | None = None, perturbation: PerturbationConfig | None = None,
-            grasp_spread_m: float = 0.0, approach_offset_m: float | None = None) -> dict[str, Any]:  # fmt: skip
+            grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
+            place_height_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
-    (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`) and
-    `approach_offset_m` (default None, the `OperatorConfig` default) are operator settings.
+    (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
+    `approach_offset_m` (default None, the `OperatorConfig` default) and `place_height_spread_m`
+    (default 0) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
-                                grasp_spread_m, approach_offset_m)  # fmt: skip
+                                grasp_spread_m, approach_offset_m, place_height_spread_m)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -220,9 +231,11 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", grasp spread {1000 * config['grasp_spread_m']:g} mm"
     if "approach_offset_m" in config:
         label += f", approach offset {1000 * config['approach_offset_m']:g} mm"
+    if "place_height_spread_m" in config:
+        label += f", place height spread {1000 * config['place_height_spread_m']:g} mm"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
-    extra = (haptics, parallel, perturbation if "perturbation" in config else None, config.get("grasp_spread_m", 0.0),
-             config.get("approach_offset_m")) if source == "operator" else ()  # fmt: skip
+    overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
+    extra = (haptics, parallel, perturbation if "perturbation" in config else None, overrides) if source == "operator" else ()
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     with contextlib.ExitStack() as stack:
         if backend == "ray":
@@ -240,7 +253,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
     summary = {"task": task, "source": source, "seed": seed,
-               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", "grasp_spread_m", "approach_offset_m")},
+               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", *OPERATOR_OVERRIDES)},
                **summarise(ordered),
                "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
                "episodes_detail": ordered}  # fmt: skip
@@ -269,6 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--approach-offset-mm", type=float, default=None,
                         help="operator: how far off the pre-grasp point they hover before correcting, uniform in +-D per axis "
                              "(default the operators' 10)")  # fmt: skip
+    parser.add_argument("--place-height-spread-mm", type=float, default=0.0,
+                        help="operator: come in over each place target up to this much higher than the task's carry height "
+                             "(uniform per place; default 0)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -283,7 +299,8 @@ def main(argv: list[str] | None = None) -> int:
         summary = collect(args.task, args.episodes, args.out, args.seed, args.source, args.workers, args.videos,
                           haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address,
                           perturbation=perturbation, grasp_spread_m=args.grasp_spread_mm / 1000,
-                          approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000)  # fmt: skip
+                          approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
+                          place_height_spread_m=args.place_height_spread_mm / 1000)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

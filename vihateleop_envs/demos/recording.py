@@ -43,17 +43,15 @@ def worker_env(task: str, render: bool):
 
 
 def record_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
-                parallel: str = "on", perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
-                approach_offset_m: float | None = None) -> dict[str, Any]:  # fmt: skip
+                   parallel: str = "on", perturbation: PerturbationConfig | None = None,
+                   operator_overrides: dict[str, float] | None = None) -> dict[str, Any]:  # fmt: skip
     """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
-    `haptics`, `parallel`, `perturbation`, `grasp_spread_m` and `approach_offset_m` (`OperatorConfig`;
-    None its default) apply to the operator source only."""
+    `haptics`, `parallel`, `perturbation` and `operator_overrides` (`OperatorConfig` fields that
+    differ from its defaults) apply to the operator source only."""
     if source == "operator":
         from vihateleop_envs.demos.operators import OperatorConfig
 
-        overrides = ({"grasp_spread_m": grasp_spread_m} if grasp_spread_m else {}) | (
-            {"approach_offset_m": approach_offset_m} if approach_offset_m is not None else {})
-        config = OperatorConfig(**overrides) if overrides else None
+        config = OperatorConfig(**operator_overrides) if operator_overrides else None
         return run_operator_episode(task, index, seed, out, video, haptics, parallel, config=config, perturbation=perturbation)
     import vihateleop_envs
     from vihateleop_envs.demos.experts import make_expert

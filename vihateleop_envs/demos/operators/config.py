@@ -59,6 +59,10 @@ class OperatorConfig:
     draw in +-grasp_spread_m along the horizontal axis across the pinch axis, per attempt; 0, the
     default, aims at the centre; a choice, for demonstrations in which the held object sits off
     the pinch centre and the placing must make up for it).
+    Placing: place_height_spread_m (how much higher than the task's carry height over a place
+    target the operator comes in: a uniform draw in [0, place_height_spread_m] per place; 0, the
+    default, no draw; a choice, for demonstrations that come down onto the target from a range of
+    heights).
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -108,6 +112,7 @@ class OperatorConfig:
     max_corrections: int = 3
     grasp_attempts: int = 2
     grasp_spread_m: float = 0.0
+    place_height_spread_m: float = 0.0
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

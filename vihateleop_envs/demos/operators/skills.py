@@ -184,11 +184,14 @@ class GraspSkills:
 
     def place(self, side: str, obj: str, target_m, *, above_m: float = 0.06, descend_speed_m_s: float | None = None,
               retreat_m: float = 0.1, release: bool = True) -> Steps:  # fmt: skip
-        """Carry the held object over `target_m`, look and correct, lower it there, let go and
-        retreat upwards."""
+        """Carry the held object `above_m` over `target_m` (plus the config's
+        `place_height_spread_m` draw), look and correct, lower it there, let go and retreat upwards."""
         c = self.config
         hand = self.hands[side]
         self.log("place", side=side, obj=obj)
+        if c.place_height_spread_m > 0:  # no draw at 0: the default's episodes stay as they were
+            above_m += float(self.rng.uniform(0.0, c.place_height_spread_m))
+            self.log("place_height", obj=obj, above_m=above_m)
         target = np.asarray(target_m, float)
         offset = self.carried_offset(side, obj)
         yield from self.move(side, centre=target - offset + [0.0, 0.0, above_m], precision_m=0.005, max_speed_m_s=c.carry_speed_m_s)
