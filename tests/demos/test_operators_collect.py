@@ -217,6 +217,34 @@ def test_a_grasp_spread_puts_the_held_cube_off_the_pinch_centre(tmp_path, capped
         collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, grasp_spread_m=0.01)
 
 
+@pytest.mark.slow
+def test_a_place_height_spread_brings_the_cube_in_higher_over_its_target(tmp_path, capped):
+    capped["steps"] = 220  # 11 s: blue carried over red, not yet lowered
+    from vihateleop_envs.tasks.cube_stack import CUBE_HALF_M
+
+    def highest_over_red(out: Path) -> float:
+        """Blue's highest point above its stacked height while within 1 cm of red's axis, m."""
+        state = read_episode(episode_path(out, 0)).arrays["observation.privileged_state"]
+        red, blue = state[:, 3:6], state[:, 10:13]
+        over = np.linalg.norm((blue - red)[:, :2], axis=1) < 0.01
+        return float(np.max(blue[over, 2] - red[over, 2] - 2 * CUBE_HALF_M))
+
+    summary = collect("CubeStack", 1, tmp_path / "high", seed=0, source="operator", progress=False, place_height_spread_m=0.06)
+    assert summary["place_height_spread_m"] == 0.06
+    episode = read_episode(episode_path(tmp_path / "high", 0))
+    assert episode.meta["source_config"]["config"]["place_height_spread_m"] == 0.06
+    [event] = [e for e in episode.meta["operator_events"] if e["event"] == "place_height"]
+    assert event["obj"] == "blue_cube" and 0.06 <= event["above_m"] <= 0.12
+    collect("CubeStack", 1, tmp_path / "default", seed=0, source="operator", progress=False)
+    # the place aims blue's centre 3 mm into red's top (a firm set-down) from above_m over that
+    assert highest_over_red(tmp_path / "default") == pytest.approx(0.06 - 0.003, abs=0.005)
+    assert highest_over_red(tmp_path / "high") == pytest.approx(event["above_m"] - 0.003, abs=0.005)
+    with pytest.raises(ConfigError, match="place-height-spread-mm must lie in"):
+        collect("CubeStack", 1, tmp_path / "far", source="operator", progress=False, place_height_spread_m=0.2)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, place_height_spread_m=0.06)
+
+
 def test_with_no_approach_offset_the_operator_hovers_over_the_grasp_point(tmp_path, capped):
     capped["steps"] = 160  # 8 s: the blue cube reached and taken hold of
 
