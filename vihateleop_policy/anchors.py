@@ -28,7 +28,16 @@ destination's:
     anchor  = c_{place_on(h)}   for the held h nearest r whose destination is visible
 
 (its destination anchors even when it is not resting: the cube already stacked, the next one's
-support). The window's flange positions become
+support). The nearest resting object is the one to take hold of only if the hand starts nearest
+it; with `in_order` the anchor while nothing is held is instead the next object to move, the first
+in stacking order (an object before the ones set on it) still on the table or in the hand:
+
+    pending(k) = visible(k)  and  (resting(k)  or  |c_k - r| < held_m)
+    anchor     = c_next,   next = the first k in order with pending(k)
+
+(an object that has left the table and the hand has been set on something; one out of view is
+taken for set, since the arm hides a finished tower while it takes the next cube; with none
+pending, the nearest rule). The window's flange positions become
 
     p_t -> p_t - c,   a_{t+k} -> a_{t+k} - c   (every action of the chunk, one anchor: the last observation's)
 
@@ -77,7 +86,8 @@ class AnchorRule:
     (`place_on`, indices, -1 for none) with the horizontal distance from the pinch point (m)
     within which a lifted object counts as held, and optionally the fraction of its starting
     points that makes a resting object seen well enough to latch its centroid (0: no latching)
-    with the horizontal move (m) past which the latched centroid is dropped."""
+    with the horizontal move (m) past which the latched centroid is dropped, and whether the
+    anchor while nothing is held is the next object to move (`in_order`, needs `place_on`)."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -89,6 +99,7 @@ class AnchorRule:
     held_m: float = 0.04
     latch_fraction: float = 0.0
     latch_max_m: float = 0.025
+    in_order: bool = False
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -104,12 +115,25 @@ class AnchorRule:
                 raise ValueError(f"anchor place_on must give each of the {n} objects another object's index or -1, got {self.place_on}")
             if not self.held_m > 0:
                 raise ValueError(f"anchor held_m must be positive, got {self.held_m}")
+        if self.in_order and self.place_on is None:
+            raise ValueError("anchor in_order needs place_on (the stacking order)")
         if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
             raise ValueError(f"anchor latch_fraction must lie in [0, 1] and latch_max_m be positive, got {self.latch_fraction}, {self.latch_max_m}")
 
     @property
     def n_objects(self) -> int:
         return len(self.colours)
+
+    @property
+    def stacking_order(self) -> tuple[int, ...]:
+        """The objects that have a destination, each after the one it is set on (by how many
+        objects it stands on)."""
+        place_on = self.place_on or ()
+
+        def height(k: int) -> int:
+            return 0 if place_on[k] < 0 else 1 + height(place_on[k])
+
+        return tuple(sorted((k for k, d in enumerate(place_on) if d >= 0), key=height))
 
     @property
     def n_features(self) -> int:
@@ -188,6 +212,18 @@ def latched_column(points: np.ndarray, rgb: np.ndarray, episode_index: np.ndarra
     return out
 
 
+def next_to_move(centroids: np.ndarray, visible: np.ndarray, resting: np.ndarray, reference: np.ndarray,
+                 rule: AnchorRule) -> np.ndarray:  # fmt: skip
+    """Centroids (B, K, 3), visibility and rest (B, K) and pinch points (B, 3) -> the next object
+    to move (module docstring, `in_order`) (B,), -1 where none is pending."""
+    in_hand = np.linalg.norm(np.nan_to_num(centroids) - reference[:, None], axis=-1) < rule.held_m
+    pending = visible & (resting | in_hand)
+    nxt = np.full(len(centroids), -1)
+    for k in reversed(rule.stacking_order):  # the first pending one in order wins
+        nxt[pending[:, k]] = k
+    return nxt
+
+
 def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray, start_rgb: np.ndarray,
                    flange_pose: np.ndarray, rule: AnchorRule, latched: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """The anchor of each observation (module docstring): clouds and colours now (B, N, 3) and at
@@ -205,6 +241,9 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     chosen = np.argmin(np.where(candidates, distance, np.inf), axis=1)
     found = candidates.any(axis=1)
     rows = np.arange(len(points))
+    if rule.in_order:
+        nxt = next_to_move(centroids, visible, resting, reference, rule)
+        chosen, found = np.where(nxt >= 0, nxt, chosen), found | (nxt >= 0)
     if rule.place_on is not None:
         destination = np.asarray(rule.place_on)
         carrying = visible & ~resting & (distance < rule.held_m) & (destination >= 0)

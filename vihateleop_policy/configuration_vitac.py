@@ -129,6 +129,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_latch_fraction: f > 0 anchors at a resting object's centroid as last seen
             with at least f of its starting points (while it moved less than 2.5 cm since), not as
             seen now: an occluded object's centroid moves (`anchors.py`). 0: as seen now.
+        object_anchor_in_order: with object_anchor_place_on, the anchor while nothing is held is
+            the next object to move (the first in stacking order not yet set on its destination),
+            not the resting one nearest the pinch point (`anchors.py`).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -186,6 +189,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_offsets: bool = False
     object_anchor_place_on: list[int] | None = None
     object_anchor_latch_fraction: float = 0.0
+    object_anchor_in_order: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -322,7 +326,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         place_on = None if self.object_anchor_place_on is None else tuple(int(k) for k in self.object_anchor_place_on)
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
-                          place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction))  # fmt: skip
+                          place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction),
+                          in_order=bool(self.object_anchor_in_order))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -134,6 +134,62 @@ def test_a_held_object_is_anchored_to_its_destination_not_the_nearest_resting_on
             AnchorRule(colours3, place_on=bad)
 
 
+def test_in_order_the_anchor_is_the_next_cube_to_move_wherever_the_hand_starts(cube_demos):
+    """Real episode: the hand starts nearest red, yet in stacking order blue is the anchor from the
+    first frame until it is taken; red while it is carried and set down; yellow from when the hand
+    has left the tower until it is taken."""
+    arrays = read_episode(episode_path(cube_demos / "raw", 0)).arrays
+    truth = arrays["observation.privileged_state"]
+    pinch = truth[:, 0:3]
+    centre = {name: truth[:, privileged_layout("CubeStack", f"{name}_cube")[0]] for name in CUBES}
+    cloud, rgb = arrays["observation.point_cloud"], arrays["observation.point_cloud_rgb"]
+    T = len(cloud)
+    red, blue, yellow = (CUBES.index(c) for c in ("red", "blue", "yellow"))
+    flange = FlangeKinematics().state(arrays["observation.agent_pos"].astype(float), arm_joints=False)
+    start = (np.repeat(cloud[:1], T, 0), np.repeat(rgb[:1], T, 0))
+    nearest = choose_anchors(cloud, rgb, *start, flange, AnchorRule(RULE.colours, place_on=(-1, red, blue)))[1].argmax(1)
+    ordered = choose_anchors(cloud, rgb, *start, flange, AnchorRule(RULE.colours, place_on=(-1, red, blue), in_order=True))[1].argmax(1)
+    assert nearest[0] == red  # the hand starts nearest red
+    blue_up = np.flatnonzero(centre["blue"][:, 2] > 0.045)[0]
+    assert np.all(ordered[:blue_up - 5] == blue)
+    blue_set = centre["blue"][:, 2] > 0.07  # on red
+    yellow_up = np.flatnonzero(centre["yellow"][:, 2] > 0.045)[0]
+    left_tower = blue_set & (np.linalg.norm((pinch - centre["blue"])[:, :2], axis=1) > 0.1) & (np.arange(T) < yellow_up - 5)
+    assert left_tower.sum() > 20 and np.all(ordered[left_tower] == yellow)
+    carried = (centre["blue"][:, 2] > 0.045) & (np.linalg.norm(pinch - centre["blue"], axis=1) < 0.03)
+    assert np.all(ordered[carried] == red)
+
+
+def test_in_order_a_cube_off_the_table_and_out_of_the_hand_is_done():
+    """Synthetic: blue (order: blue on red, yellow on blue) is next while it rests on the table or
+    sits in the hand; raised and away from the hand, or hidden, it is done and yellow is next (once
+    the hand is no longer over it: until then it counts as carried, anchored at its destination)."""
+    colours3 = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0))
+    centres = np.array([[0.5, 0.0, 0.03], [0.66, 0.0, 0.03], [0.7, 0.2, 0.03]])
+    start = np.repeat(centres, 5, 0)[None]
+    colours = np.repeat(np.array(colours3), 5, 0)[None]
+    rule = AnchorRule(colours3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True)
+    assert rule.stacking_order == (1, 2)
+    assert AnchorRule(colours3, place_on=(2, -1, 1)).stacking_order == (2, 0)
+
+    def chosen(cloud, rgb, pinch) -> int:
+        flange = np.zeros((1, 9))
+        flange[0, :3], flange[0, 3], flange[0, 7] = pinch, 1.0, 1.0
+        return int(choose_anchors(cloud, rgb, start, colours, flange, rule)[1][0].argmax())
+
+    assert chosen(start, colours, [0.5, 0.0, 0.2]) == 1  # over red, blue resting: blue
+    stacked = start.copy()
+    stacked[0, 5:10] = centres[0] + [0.0, 0.0, 0.05]
+    assert chosen(stacked, colours, stacked[0, 5] + [0.0, 0.0, 0.01]) == 0  # blue in the hand over red: its destination
+    assert chosen(stacked, colours, stacked[0, 5] + [0.0, 0.0, 0.1]) == 0  # let go, straight above: still its destination's frame
+    assert chosen(stacked, colours, [0.6, 0.1, 0.15]) == 2  # the hand gone from the tower: yellow
+    hidden = colours.copy()
+    hidden[0, 5:10] = 0.5
+    assert chosen(start, hidden, [0.5, 0.0, 0.2]) == 2
+    with pytest.raises(ValueError, match="in_order needs place_on"):
+        AnchorRule(colours3, in_order=True)
+
+
 def test_a_latched_anchor_keeps_the_occluded_cubes_centroid_as_last_seen_well(cube_demos):
     """Real episode: while blue is held over red, red's visible centroid moves (blue hides its top);
     its latched centroid stays put, within 5 mm of where red was first seen; the column the data loader
@@ -232,6 +288,9 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     latching.run(progress=False)
     [result] = run_episodes(tmp_path / "latched" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
     assert result.n_steps == 8
+    with pytest.raises(TrainingError, match="in_order needs place_on"):
+        Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | dict(object_anchor_in_order=True),
+                TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
     for bad in (dict(action_space="joints"), dict(n_obs_steps=2, horizon=8), dict(scene_context=False)):
         with pytest.raises(TrainingError, match="object_anchor_colours"):
             Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
