@@ -50,6 +50,17 @@ the anchor at every new chunk the same way and adds it back to the chunk's posit
 (`PolicyRunner`); the last chunk's unexecuted predictions, which the new chunk is cross-faded from,
 are moved into the new anchor's terms first. Requires n_obs_steps 1 (one anchor per window).
 
+The positions are min-max normalised for the network like every other input, so its errors scale
+with their range (on CubeStack 0.38 / 0.76 / 0.47 m in x / y / z; the open-loop error of a trained
+policy on its own demonstrations as it sets blue down is 2.2 / 4.0 mm in x / y, where holding
+still is 0.5 / 0.7). With `compand_m` s the anchored positions are companded per axis,
+
+    x -> s asinh(x / s)      (inverse: s sinh(x / s))
+
+linear within about s of the anchor and logarithmic beyond, so that the range shrinks (0.76 m to
+0.27 for s = 5 cm) and the millimetres near the anchor, where the hand takes hold and sets down,
+get that many more normalised units.
+
 A resting object's visible centroid moves as it is occluded: where CubeStack's demonstrations let
 blue go over red, red shows a median 25 of the 175 points it shows at the start, and the error of
 its centroid from red's centre spreads 3.5 mm about its mean (median; 7.4 p90; 2.3 and 4.0 at the
@@ -87,7 +98,8 @@ class AnchorRule:
     within which a lifted object counts as held, and optionally the fraction of its starting
     points that makes a resting object seen well enough to latch its centroid (0: no latching)
     with the horizontal move (m) past which the latched centroid is dropped, and whether the
-    anchor while nothing is held is the next object to move (`in_order`, needs `place_on`)."""
+    anchor while nothing is held is the next object to move (`in_order`, needs `place_on`), and
+    the scale (m) of the anchored positions' compander (0: none)."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -100,6 +112,7 @@ class AnchorRule:
     latch_fraction: float = 0.0
     latch_max_m: float = 0.025
     in_order: bool = False
+    compand_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -115,6 +128,8 @@ class AnchorRule:
                 raise ValueError(f"anchor place_on must give each of the {n} objects another object's index or -1, got {self.place_on}")
             if not self.held_m > 0:
                 raise ValueError(f"anchor held_m must be positive, got {self.held_m}")
+        if not self.compand_m >= 0:
+            raise ValueError(f"anchor compand_m must be >= 0, got {self.compand_m}")
         if self.in_order and self.place_on is None:
             raise ValueError("anchor in_order needs place_on (the stacking order)")
         if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
@@ -264,29 +279,49 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     return anchor, np.concatenate([onehot, offsets.reshape(len(points), -1)], axis=1)
 
 
-def anchor_state(state: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> np.ndarray:
+def compand(x: np.ndarray, scale_m: float) -> np.ndarray:
+    """Anchored positions (m) -> companded, s asinh(x / s) (module docstring); the identity at s = 0."""
+    return scale_m * np.arcsinh(x / scale_m) if scale_m > 0 else x
+
+
+def expand(y: np.ndarray, scale_m: float) -> np.ndarray:
+    """The inverse of `compand`: s sinh(y / s)."""
+    return scale_m * np.sinh(y / scale_m) if scale_m > 0 else y
+
+
+def anchor_state(state: np.ndarray, anchor: np.ndarray, features: np.ndarray, compand_m: float = 0.0) -> np.ndarray:
     """Flange states (B, T, S) in the anchor's terms: positions (columns 0-2) minus the anchor (B, 3),
-    its state columns (B, F) appended to every step."""
+    companded with `compand_m`, its state columns (B, F) appended to every step."""
     state = state.copy()
-    state[..., :3] -= anchor[:, None, :]
+    state[..., :3] = compand(state[..., :3] - anchor[:, None, :], compand_m)
     features = np.broadcast_to(features[:, None, :], (*state.shape[:2], features.shape[1]))
     return np.concatenate([state, features.astype(state.dtype)], axis=-1)
 
 
-def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def anchor_window(state: np.ndarray, action: np.ndarray, anchor: np.ndarray, features: np.ndarray,
+                  compand_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Flange-space windows, states (B, T, S) and actions (B, H, A), in the anchor's terms
-    (`anchor_state`; the actions' positions minus the anchor too)."""
+    (`anchor_state`; the actions' positions minus the anchor, companded, too)."""
     action = action.copy()
-    action[..., :3] -= anchor[:, None, :]
-    return anchor_state(state, anchor, features), action
+    action[..., :3] = compand(action[..., :3] - anchor[:, None, :], compand_m)
+    return anchor_state(state, anchor, features, compand_m), action
+
+
+def reanchor_normalised(y: np.ndarray, old: np.ndarray, new: np.ndarray, low: np.ndarray, high: np.ndarray,
+                        compand_m: float = 0.0) -> np.ndarray:  # fmt: skip
+    """Anchored positions (B, T, 3), min-max normalised to [-1, 1] over [low, high] (3,), relative
+    to anchors `old` (B, 3) -> the same positions relative to `new`, normalised alike."""
+    span = high - low
+    x = expand((y + 1) / 2 * span + low, compand_m) + old[:, None]
+    return (compand(x - new[:, None], compand_m) - low) / span * 2 - 1
 
 
 def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:
     """A copy of a raw (unnormalised) flange-space batch of windows (torch tensors) in its anchors'
     terms, and the anchors (B, 3): each window's anchor chosen from its last observation's cloud
     and the episode's first (`.episode_start`) (and its latched centroids, `LATCHED_CENTROIDS`,
-    with a latching rule), its state and action positions taken relative to it, its state given
-    the anchor's columns (`anchor_window`)."""
+    with a latching rule), its state and action positions taken relative to it (companded with
+    the rule's `compand_m`), its state given the anchor's columns (`anchor_window`)."""
     import torch
 
     from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE
@@ -295,7 +330,7 @@ def anchor_batch(batch: dict, rule: AnchorRule) -> tuple[dict, np.ndarray]:
     latched = batch[LATCHED_CENTROIDS].numpy() if LATCHED_CENTROIDS in batch else None
     anchor, features = choose_anchors(batch[POINT_CLOUD][:, -1].numpy(), batch[POINT_RGB][:, -1].numpy(),
                                     batch[SCENE_CLOUD].numpy(), batch[SCENE_RGB].numpy(), state[:, -1], rule, latched)  # fmt: skip
-    state, action = anchor_window(state, batch[ACTION].numpy(), anchor, features)
+    state, action = anchor_window(state, batch[ACTION].numpy(), anchor, features, rule.compand_m)
     return {**batch, STATE: torch.from_numpy(state), ACTION: torch.from_numpy(action)}, anchor
 
 

@@ -129,6 +129,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_latch_fraction: f > 0 anchors at a resting object's centroid as last seen
             with at least f of its starting points (while it moved less than 2.5 cm since), not as
             seen now: an occluded object's centroid moves (`anchors.py`). 0: as seen now.
+        object_anchor_compand_m: s > 0 compands the anchored positions, s asinh(x / s) per axis, so
+            that the network's resolution is finest near the anchor (`anchors.py`). 0: linear.
         object_anchor_in_order: with object_anchor_place_on, the anchor while nothing is held is
             the next object to move (the first in stacking order not yet set on its destination),
             not the resting one nearest the pinch point (`anchors.py`).
@@ -190,6 +192,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_place_on: list[int] | None = None
     object_anchor_latch_fraction: float = 0.0
     object_anchor_in_order: bool = False
+    object_anchor_compand_m: float = 0.0
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -327,7 +330,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
                           place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction),
-                          in_order=bool(self.object_anchor_in_order))  # fmt: skip
+                          in_order=bool(self.object_anchor_in_order), compand_m=float(self.object_anchor_compand_m))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -259,12 +259,12 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
             self._queues[ACTION].extend(executed.transpose(0, 1))
         return self._queues[ACTION].popleft()
 
-    def shift_pending(self, delta: Tensor) -> None:
-        """Add `delta` (B, A), normalised units, to the last chunk's predictions past its executed
-        part, the ones the next chunk is blended from: they were predicted relative to an anchor
-        the next chunk's are not (`anchors.py`)."""
+    def map_pending(self, fn) -> None:
+        """Replace the last chunk's predictions past its executed part (B, T, A, normalised), the
+        ones the next chunk is blended from, with `fn` of them: they were predicted relative to an
+        anchor the next chunk's are not (`anchors.py`)."""
         if self._unexecuted is not None:
-            self._unexecuted = self._unexecuted + delta.to(self._unexecuted)[:, None, :]
+            self._unexecuted = fn(self._unexecuted)
 
     def forward(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> tuple[Tensor, dict]:
         loss = self.model.compute_loss(batch, generator)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -142,11 +143,11 @@ class PolicyRunner:
 
             self.flange = FlangeActionDecoder(batch_size)
         self.anchors = c.anchor_rule
-        if self.anchors is not None:  # min-max normalised positions: an anchor moved by d moves them by 2 d / range
+        if self.anchors is not None:  # the min-max range the positions are normalised over, to move them to a new anchor
             from lerobot.processor import UnnormalizerProcessorStep
 
             stats = next(step for step in self.post.steps if isinstance(step, UnnormalizerProcessorStep)).stats["action"]
-            self._position_range = (np.asarray(stats["max"]) - np.asarray(stats["min"]))[:3]
+            self._position_low, self._position_high = np.asarray(stats["min"])[:3], np.asarray(stats["max"])[:3]
             from vihateleop_policy.anchors import LatchedCentroids
 
             self._latched = LatchedCentroids(self.anchors) if self.anchors.latch_fraction > 0 else None
@@ -201,7 +202,9 @@ class PolicyRunner:
             action = self.post(self.policy.select_action(self.pre(batch), noise=noise)).cpu().numpy()
         if self.flange is not None:
             if self.anchors is not None:
-                action[:, :3] += self._anchor
+                from vihateleop_policy.anchors import expand
+
+                action[:, :3] = expand(action[:, :3], self.anchors.compand_m) + self._anchor
             action = self.flange.decode(action, observation["agent_pos"])
         return action.astype(np.float32)
 
@@ -219,11 +222,24 @@ class PolicyRunner:
         if new_chunk:
             anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors, latched)
             if self._anchor is not None:
-                delta = np.zeros((len(anchor), self.policy.config.output_features["action"].shape[0]))
-                delta[:, :3] = 2 * (self._anchor - anchor) / self._position_range
-                self.policy.shift_pending(torch.as_tensor(delta, dtype=torch.float32))
+                self.policy.map_pending(partial(self._reanchor, self._anchor, anchor))
             self._anchor = anchor
-        return anchor_state(state[:, None], self._anchor, self._anchor_features)[:, 0]
+        return anchor_state(state[:, None], self._anchor, self._anchor_features, self.anchors.compand_m)[:, 0]
+
+    def _reanchor(self, old: np.ndarray, new: np.ndarray, pending: torch.Tensor) -> torch.Tensor:
+        """Normalised predictions (B, T, A) whose positions are relative to anchors `old` (B, 3)
+        -> relative to `new`."""
+        from vihateleop_policy.anchors import reanchor_normalised
+
+        moved = pending.clone()
+        if self.anchors.compand_m == 0:  # min-max normalised: an anchor moved by d moves them by 2 d / range
+            delta = 2 * (old - new) / (self._position_high - self._position_low)
+            moved[..., :3] += torch.as_tensor(delta, dtype=torch.float32).to(pending)[:, None, :]
+        else:
+            positions = reanchor_normalised(pending[..., :3].double().cpu().numpy(), old, new, self._position_low,
+                                            self._position_high, self.anchors.compand_m)  # fmt: skip
+            moved[..., :3] = torch.as_tensor(positions).to(pending)
+        return moved
 
 
 def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:

@@ -15,7 +15,8 @@ from vihateleop_envs.demos.format import episode_path, read_episode
 from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
 from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FlangeKinematics
 from vihateleop_policy.anchors import (
-    AnchorRule, LatchedCentroids, anchor_batch, anchor_window, choose_anchors, latched_column, object_centroids, pinch_reference,
+    AnchorRule, LatchedCentroids, anchor_batch, anchor_window, choose_anchors, compand, expand, latched_column, object_centroids,
+    pinch_reference, reanchor_normalised,
 )
 from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, STATE
 from vihateleop_policy.probe import privileged_layout
@@ -101,6 +102,34 @@ def test_the_rule_skips_lifted_objects_and_windows_add_back_to_the_positions():
     np.testing.assert_allclose(features[0, 2:].reshape(2, 3), [red + [0, 0, 0.03] - blue, [0, 0, 0]], atol=1e-12)
     with pytest.raises(ValueError, match="RGB triples"):
         AnchorRule(((1.0, 0.0),))
+
+
+def test_companded_positions_are_finest_near_the_anchor_and_move_to_a_new_anchor_exactly():
+    """s asinh(x / s): inverted by `expand`, slope 1 at the anchor and 1/10 at 10 s; anchored
+    windows expanded plus the anchor are the windows; normalised predictions moved to a new anchor
+    decode to the same positions (linear at s = 0: by 2 d / range)."""
+    x = np.linspace(-0.5, 0.5, 101)
+    np.testing.assert_allclose(expand(compand(x, 0.05), 0.05), x, atol=1e-12)
+    h = 1e-7
+    slope = (compand(np.array([h, 0.5 + h]), 0.05) - compand(np.array([-h, 0.5 - h]), 0.05)) / (2 * h)
+    np.testing.assert_allclose(slope, [1.0, 1 / np.sqrt(1 + 100)], rtol=1e-6)
+    np.testing.assert_array_equal(compand(x, 0.0), x)
+    rng = np.random.default_rng(0)
+    state, action, anchor = rng.normal(size=(2, 1, 25)), rng.normal(size=(2, 8, 25)), rng.normal(size=(2, 3))
+    a_state, a_action = anchor_window(state, action, anchor, np.zeros((2, 3)), compand_m=0.05)
+    np.testing.assert_allclose(expand(a_action[..., :3], 0.05) + anchor[:, None], action[..., :3])
+    np.testing.assert_allclose(expand(a_state[..., :3], 0.05) + anchor[:, None], state[..., :3])
+    low, high = np.array([-0.2, -0.4, 0.1]), np.array([0.2, 0.4, 0.6])
+    y, old, new = rng.uniform(-1, 1, (2, 8, 3)), rng.normal(0, 0.05, (2, 3)), rng.normal(0, 0.05, (2, 3))
+
+    def decoded(y, a, s):
+        return expand((y + 1) / 2 * (high - low) + low, s) + a[:, None]
+
+    for s in (0.0, 0.05):
+        np.testing.assert_allclose(decoded(reanchor_normalised(y, old, new, low, high, s), new, s), decoded(y, old, s), atol=1e-12)
+    np.testing.assert_allclose(reanchor_normalised(y, old, new, low, high), y + (2 * (old - new) / (high - low))[:, None], atol=1e-12)
+    with pytest.raises(ValueError, match="compand_m"):
+        AnchorRule(RULE.colours, compand_m=-0.01)
 
 
 def test_a_held_object_is_anchored_to_its_destination_not_the_nearest_resting_one():
@@ -249,6 +278,14 @@ def test_a_latched_centroid_is_dropped_when_the_object_has_moved():
             AnchorRule(rule.colours, **bad)
 
 
+def position_range(trainer: Trainer) -> torch.Tensor:
+    """The range (max - min) the trainer's policy normalises its action positions over."""
+    from lerobot.processor import UnnormalizerProcessorStep
+
+    stats = next(step for step in trainer.postprocessor.steps if isinstance(step, UnnormalizerProcessorStep)).stats[ACTION]
+    return torch.as_tensor(stats["max"][:3] - stats["min"][:3])
+
+
 def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_demos, tmp_path):
     train = TrainConfig(steps=4, batch_size=8, checkpoint_every=4, log_every=2, holdout_episodes=1)
     trainer = Trainer(cube_demos / "data", tmp_path / "run", "vision", TINY, train, "cpu")
@@ -288,6 +325,12 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     latching.run(progress=False)
     [result] = run_episodes(tmp_path / "latched" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
     assert result.n_steps == 8
+    companded = Trainer(cube_demos / "data", tmp_path / "companded", "vision", TINY | dict(object_anchor_compand_m=0.05),
+                        TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
+    assert torch.all(position_range(companded) < 0.8 * position_range(trainer))
+    companded.run(progress=False)
+    [result] = run_episodes(tmp_path / "companded" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
+    assert result.n_steps == 24
     with pytest.raises(TrainingError, match="in_order needs place_on"):
         Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | dict(object_anchor_in_order=True),
                 TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
