@@ -3,6 +3,7 @@
     python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
     python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150 [--json out.json]
     python scripts/cube_failures.py --operator [--episodes 20] [--seed 5000] [--json out.json]
+    python scripts/cube_failures.py RUN --open-loop CONFIG --demos DATASET [--frames 400] [--json out.json]
 
 Rolls the policy out (batch of one, as `evaluate.py --workers 1` does) on seeds `seed ..` with the
 ground-truth poses recorded (the env's privileged state; the policy does not see it) and
@@ -43,6 +44,15 @@ the pads' aperture; the same offsets at the step blue first rises 2 cm; and on t
 horizontal distance of the pinch point from blue's axis when it first comes within 80, 50 and
 25 mm above blue's centre (`descent_mm`: whether the descent corrects or drifts). `--operator` rolls
 the synthetic operators out (haptics on, as collected) on the same seeds and reports the same.
+
+`RUN --open-loop CONFIG --demos DATASET` measures a training run's final (EMA) policy open loop on
+demonstrations (the ones it trained on, or others), the windows built as training builds them
+with CONFIG (the run's training config): per phase of blue's place, the mean and 90th
+percentile absolute error (mm, per axis x, y, z) of the flange positions of the executed part of
+each predicted chunk against the demonstration's, beside holding still (`open_loop_mm`). Phases:
+`grasp` (the pinch point within 3 cm above resting blue, within 2 cm of its axis), `carry` (blue
+held, not over red), `hover` (held over red, 3-8 cm above its stacked height), `set_down` (held
+over red, within 3 cm of it); up to `--frames` frames of each, drawn with seed 0.
 """
 
 from __future__ import annotations
@@ -311,6 +321,74 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
                                      **{k: quartiles(v) for k, v in at_release.items()}}}  # fmt: skip
 
 
+OPEN_LOOP_PHASES = ("grasp", "carry", "hover", "set_down")
+
+
+def demo_phases(states: np.ndarray) -> dict[str, np.ndarray]:
+    """Ground-truth states (T, S) of demonstration frames -> a mask (T,) per `OPEN_LOOP_PHASES` phase."""
+    p = positions(states)
+    held = carried(p["pinch"], p["blue"])
+    over = np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03
+    height = p["blue"][:, 2] - p["red"][:, 2] - CUBE_M
+    above_blue = p["pinch"] - p["blue"]
+    grasp = (p["blue"][:, 2] < CUBE_M / 2 + 0.005) & (np.linalg.norm(above_blue[:, :2], axis=1) < 0.02) & (above_blue[:, 2] < 0.03)
+    return {"grasp": grasp, "carry": held & ~over, "hover": held & over & (height >= 0.03) & (height < 0.08),
+            "set_down": held & over & (height < 0.03)}  # fmt: skip
+
+
+def open_loop_by_phase(run: Path, dataset: Path, config: Path, frames: int = 400, chunk: int = 100) -> dict:
+    """A run's final policy open loop on a dataset's frames per phase (module docstring)."""
+    import torch
+    import yaml
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from safetensors.torch import load_file
+
+    from vihateleop_policy.configuration_vitac import ACTION, STATE
+    from vihateleop_policy.training import TrainConfig, Trainer
+
+    torch.set_num_threads(1)
+    modality = json.loads((run / "config.json").read_text())["modality"]
+    policy_settings = yaml.safe_load(config.read_text())["policy"]
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:  # the trainer builds the windows and processors; it trains nothing here
+        trainer = Trainer(dataset, Path(scratch) / "run", modality, policy_settings, TrainConfig(steps=1, batch_size=8), "cpu")
+    policy = trainer.ema
+    policy.load_state_dict(load_file(str(run / "final" / "model.safetensors")))
+    states = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=["observation.environment_state"])[:]
+    phases = demo_phases(np.asarray(states["observation.environment_state"]))
+    c, rng, out = policy.config, np.random.default_rng(0), {}
+    for name in OPEN_LOOP_PHASES:
+        chosen = np.flatnonzero(phases[name])
+        chosen = np.sort(rng.choice(chosen, min(frames, len(chosen)), replace=False))
+        errors, still = [], []
+        for start in range(0, len(chosen), chunk):
+            batch = trainer.dataset.batch(chosen[start : start + chunk])
+            if trainer.anchors is not None:
+                from vihateleop_policy.anchors import anchor_batch
+
+                batch, anchor = anchor_batch(batch, trainer.anchors)
+            inputs = {k: v for k, v in batch.items() if k in c.batch_keys}
+            noise = torch.randn((len(chosen[start : start + chunk]), c.horizon, c.output_features[ACTION].shape[0]),
+                                generator=torch.Generator().manual_seed(start))  # fmt: skip
+            with torch.no_grad():
+                predicted = trainer.postprocessor(policy.model.generate_actions(trainer.preprocessor(inputs), noise)).numpy()
+            wanted = batch[ACTION][:, : c.n_action_steps].numpy()
+            valid = ~batch[f"{ACTION}_is_pad"][:, : c.n_action_steps].numpy()
+            current = batch[STATE][:, -1:, :3].numpy()
+            if trainer.anchors is not None and trainer.anchors.compand_m > 0:  # errors in metres, not companded units
+                from vihateleop_policy.anchors import expand
+
+                s = trainer.anchors.compand_m
+                predicted[..., :3], wanted[..., :3], current = expand(predicted[..., :3], s), expand(wanted[..., :3], s), expand(current, s)
+            errors.append(np.abs(predicted[:, : c.n_action_steps, :3] - wanted[..., :3])[valid])
+            still.append(np.abs(np.broadcast_to(current, wanted[..., :3].shape) - wanted[..., :3])[valid])
+        e, h = 1e3 * np.concatenate(errors), 1e3 * np.concatenate(still)
+        out[name] = {"frames": len(chosen), "mean_xyz": np.round(e.mean(0), 1).tolist(), "p90_xyz": np.round(np.percentile(e, 90, axis=0), 1).tolist(),
+                     "hold_still_mean_xyz": np.round(h.mean(0), 1).tolist()}  # fmt: skip
+    return {"run": str(run), "dataset": str(dataset), "config": str(config), "open_loop_mm": out}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("policy", type=Path, nargs="?")
@@ -321,7 +399,20 @@ def main() -> None:
     parser.add_argument("--blend-steps", type=int)
     parser.add_argument("--episode-noise", action="store_true", help="every chunk of an episode sampled from the same noise (RolloutSettings)")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--open-loop", type=Path, metavar="CONFIG", help="with a training run and --demos: its open-loop error per phase")
+    parser.add_argument("--frames", type=int, default=400, help="--open-loop: frames per phase")
     args = parser.parse_args()
+    if args.open_loop is not None:
+        if args.policy is None or args.demos is None:
+            parser.error("--open-loop CONFIG needs a training run (RUN) and --demos DATASET")
+        summary = open_loop_by_phase(args.policy, args.demos, args.open_loop, args.frames)
+        print(json.dumps(summary))
+        if args.json:
+            from vihateleop_envs.files import write_text_atomic
+
+            command = f"python scripts/cube_failures.py {args.policy} --open-loop {args.open_loop} --demos {args.demos} --frames {args.frames}"
+            write_text_atomic(args.json, json.dumps({"command": command, **summary}, indent=2) + "\n")
+        return
     if args.demos is not None:
         summary = {**demo_in_hand_offsets(args.demos), **demo_carry_anchors(args.demos)}
         print(json.dumps(summary))
