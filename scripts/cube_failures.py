@@ -383,7 +383,7 @@ def open_loop_by_phase(run: Path, dataset: Path, config: Path, frames: int = 400
                 predicted[..., :3], wanted[..., :3], current = expand(predicted[..., :3], s), expand(wanted[..., :3], s), expand(current, s)
             errors.append(np.abs(predicted[:, : c.n_action_steps, :3] - wanted[..., :3])[valid])
             still.append(np.abs(np.broadcast_to(current, wanted[..., :3].shape) - wanted[..., :3])[valid])
-        e, h = 1e3 * np.concatenate(errors), 1e3 * np.concatenate(still)
+        e, h = 1e3 * np.concatenate(errors).astype(float), 1e3 * np.concatenate(still).astype(float)
         out[name] = {"frames": len(chosen), "mean_xyz": np.round(e.mean(0), 1).tolist(), "p90_xyz": np.round(np.percentile(e, 90, axis=0), 1).tolist(),
                      "hold_still_mean_xyz": np.round(h.mean(0), 1).tolist()}  # fmt: skip
     return {"run": str(run), "dataset": str(dataset), "config": str(config), "open_loop_mm": out}
