@@ -1,6 +1,6 @@
 """scripts/cube_failures.py's classification on a real CubeStack operator episode (full teleop
 stack): the demonstration sets blue on red; cut short it is still held or never lifted; with
-destinations its whole carry anchors to red."""
+destinations its whole carry anchors to red; a run's open-loop error by phase of the place."""
 
 from __future__ import annotations
 
@@ -86,3 +86,31 @@ def test_the_operator_touches_blue_at_the_pinch_centre_and_a_shift_across_the_ax
     assert not script.grasp(np.zeros((5, 10)), dt_s)["touched"]
     assert taken["descent_mm"]["80"] > taken["descent_mm"]["25"]  # the operator corrects on the way down
     assert taken["descent_mm"]["25"] < 4
+
+
+def test_the_open_loop_error_by_phase_is_in_metres_with_or_without_the_compander(tmp_path):
+    import yaml
+
+    from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
+    from vihateleop_policy.training import TrainConfig, Trainer
+
+    collect("CubeStack", 1, tmp_path / "raw", seed=0, source="operator", progress=False)
+    convert(tmp_path / "raw", tmp_path / "data", progress=False)
+    tiny = dict(point_encoder_dims=[16], point_feature_dim=16, state_feature_dim=8, down_dims=[16, 32], kernel_size=3, n_groups=4,
+                diffusion_step_embed_dim=16, num_visual_points=64, action_space="flange", flange_state_arm_joints=False,
+                point_colour=True, scene_context=True, n_obs_steps=1, horizon=8, n_action_steps=4, object_anchor_offsets=True,
+                object_anchor_place_on=[-1, 0, 1], object_anchor_colours=[list(COLOURS[name][:3]) for name in CUBES])  # fmt: skip
+    script, results = _script(), {}
+    for name, extra in (("linear", {}), ("companded", {"object_anchor_compand_m": 0.05})):
+        config = tmp_path / f"{name}.yaml"
+        config.write_text(yaml.safe_dump({"policy": tiny | extra}))
+        Trainer(tmp_path / "data", tmp_path / name, "vision", tiny | extra, TrainConfig(steps=2, batch_size=8, checkpoint_every=2), "cpu").run(
+            progress=False)
+        results[name] = script.open_loop_by_phase(tmp_path / name, tmp_path / "data", config, frames=40)["open_loop_mm"]
+    for name, phases in results.items():
+        assert set(phases) == set(script.OPEN_LOOP_PHASES) and all(p["frames"] > 0 for p in phases.values()), name
+        assert all(np.isfinite(p["mean_xyz"]).all() for p in phases.values()), name
+        still = phases["set_down"]["hold_still_mean_xyz"]
+        assert still[2] > 3 * max(still[:2])  # setting down moves the hand down, not sideways
+    for phase in script.OPEN_LOOP_PHASES:  # holding still is the data's own motion: the same millimetres either way
+        np.testing.assert_allclose(results["companded"][phase]["hold_still_mean_xyz"], results["linear"][phase]["hold_still_mean_xyz"], atol=0.11)
