@@ -40,11 +40,15 @@ def cube_demos(tmp_path_factory):
     return root
 
 
-def test_the_anchor_is_the_cube_approached_then_the_cube_it_is_set_on(cube_demos):
-    arrays = read_episode(episode_path(cube_demos / "raw", 0)).arrays
+def first_episode(root) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
+    """The first demonstration's arrays, its true pinch point (T, 3) and each cube's true centre (T, 3)."""
+    arrays = read_episode(episode_path(root / "raw", 0)).arrays
     truth = arrays["observation.privileged_state"]
-    pinch = truth[:, 0:3]
-    centre = {name: truth[:, privileged_layout("CubeStack", f"{name}_cube")[0]] for name in CUBES}
+    return arrays, truth[:, 0:3], {name: truth[:, privileged_layout("CubeStack", f"{name}_cube")[0]] for name in CUBES}
+
+
+def test_the_anchor_is_the_cube_approached_then_the_cube_it_is_set_on(cube_demos):
+    arrays, pinch, centre = first_episode(cube_demos)
     cloud, rgb = arrays["observation.point_cloud"], arrays["observation.point_cloud_rgb"]
     T = len(cloud)
     centroids, counts = object_centroids(cloud[:1], rgb[:1], RULE)
@@ -167,10 +171,7 @@ def test_in_order_the_anchor_is_the_next_cube_to_move_wherever_the_hand_starts(c
     """Real episode: the hand starts nearest red, yet in stacking order blue is the anchor from the
     first frame until it is taken; red while it is carried and set down; yellow from when the hand
     has left the tower until it is taken."""
-    arrays = read_episode(episode_path(cube_demos / "raw", 0)).arrays
-    truth = arrays["observation.privileged_state"]
-    pinch = truth[:, 0:3]
-    centre = {name: truth[:, privileged_layout("CubeStack", f"{name}_cube")[0]] for name in CUBES}
+    arrays, pinch, centre = first_episode(cube_demos)
     cloud, rgb = arrays["observation.point_cloud"], arrays["observation.point_cloud_rgb"]
     T = len(cloud)
     red, blue, yellow = (CUBES.index(c) for c in ("red", "blue", "yellow"))
