@@ -132,8 +132,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_compand_m: s > 0 compands the anchored positions, s asinh(x / s) per axis, so
             that the network's resolution is finest near the anchor (`anchors.py`). 0: linear.
         object_anchor_in_order: with object_anchor_place_on, the anchor while nothing is held is
-            the next object to move (the first in stacking order not yet set on its destination),
-            not the resting one nearest the pinch point (`anchors.py`).
+            the next object to move (the first in stacking order still on the table or in the
+            hand), not the resting one nearest the pinch point (`anchors.py`).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.

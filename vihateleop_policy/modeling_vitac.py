@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import warnings
 from collections import deque
+from collections.abc import Callable
 
 import torch
 from diffusers import DDIMScheduler, DDPMScheduler
@@ -259,7 +260,7 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
             self._queues[ACTION].extend(executed.transpose(0, 1))
         return self._queues[ACTION].popleft()
 
-    def map_pending(self, fn) -> None:
+    def map_pending(self, fn: Callable[[Tensor], Tensor]) -> None:
         """Replace the last chunk's predictions past its executed part (B, T, A, normalised), the
         ones the next chunk is blended from, with `fn` of them: they were predicted relative to an
         anchor the next chunk's are not (`anchors.py`)."""

@@ -65,6 +65,8 @@ logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
 OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m")  # OperatorConfig fields a collection may set
+
+
 def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / "collection.json"
     if path.is_file():
