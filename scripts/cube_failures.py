@@ -338,19 +338,20 @@ def demo_phases(states: np.ndarray) -> dict[str, np.ndarray]:
 
 def open_loop_by_phase(run: Path, dataset: Path, config: Path, frames: int = 400, chunk: int = 100) -> dict:
     """A run's final policy open loop on a dataset's frames per phase (module docstring)."""
+    import tempfile
+
     import torch
     import yaml
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from safetensors.torch import load_file
 
+    from vihateleop_policy.anchors import anchor_batch, expand
     from vihateleop_policy.configuration_vitac import ACTION, STATE
     from vihateleop_policy.training import TrainConfig, Trainer
 
     torch.set_num_threads(1)
     modality = json.loads((run / "config.json").read_text())["modality"]
     policy_settings = yaml.safe_load(config.read_text())["policy"]
-    import tempfile
-
     with tempfile.TemporaryDirectory() as scratch:  # the trainer builds the windows and processors; it trains nothing here
         trainer = Trainer(dataset, Path(scratch) / "run", modality, policy_settings, TrainConfig(steps=1, batch_size=8), "cpu")
     policy = trainer.ema
@@ -358,6 +359,7 @@ def open_loop_by_phase(run: Path, dataset: Path, config: Path, frames: int = 400
     states = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=["observation.environment_state"])[:]
     phases = demo_phases(np.asarray(states["observation.environment_state"]))
     c, rng, out = policy.config, np.random.default_rng(0), {}
+    compand_m = trainer.anchors.compand_m if trainer.anchors is not None else 0.0
     for name in OPEN_LOOP_PHASES:
         chosen = np.flatnonzero(phases[name])
         chosen = np.sort(rng.choice(chosen, min(frames, len(chosen)), replace=False))
@@ -365,24 +367,18 @@ def open_loop_by_phase(run: Path, dataset: Path, config: Path, frames: int = 400
         for start in range(0, len(chosen), chunk):
             batch = trainer.dataset.batch(chosen[start : start + chunk])
             if trainer.anchors is not None:
-                from vihateleop_policy.anchors import anchor_batch
-
-                batch, anchor = anchor_batch(batch, trainer.anchors)
+                batch, _ = anchor_batch(batch, trainer.anchors)
             inputs = {k: v for k, v in batch.items() if k in c.batch_keys}
-            noise = torch.randn((len(chosen[start : start + chunk]), c.horizon, c.output_features[ACTION].shape[0]),
-                                generator=torch.Generator().manual_seed(start))  # fmt: skip
+            noise = torch.randn((len(batch[ACTION]), c.horizon, c.output_features[ACTION].shape[0]), generator=torch.Generator().manual_seed(start))
             with torch.no_grad():
                 predicted = trainer.postprocessor(policy.model.generate_actions(trainer.preprocessor(inputs), noise)).numpy()
             wanted = batch[ACTION][:, : c.n_action_steps].numpy()
             valid = ~batch[f"{ACTION}_is_pad"][:, : c.n_action_steps].numpy()
-            current = batch[STATE][:, -1:, :3].numpy()
-            if trainer.anchors is not None and trainer.anchors.compand_m > 0:  # errors in metres, not companded units
-                from vihateleop_policy.anchors import expand
-
-                s = trainer.anchors.compand_m
-                predicted[..., :3], wanted[..., :3], current = expand(predicted[..., :3], s), expand(wanted[..., :3], s), expand(current, s)
-            errors.append(np.abs(predicted[:, : c.n_action_steps, :3] - wanted[..., :3])[valid])
-            still.append(np.abs(np.broadcast_to(current, wanted[..., :3].shape) - wanted[..., :3])[valid])
+            # errors in metres, not companded units (`expand` is the identity at 0)
+            predicted, wanted = expand(predicted[:, : c.n_action_steps, :3], compand_m), expand(wanted[..., :3], compand_m)
+            current = expand(batch[STATE][:, -1:, :3].numpy(), compand_m)
+            errors.append(np.abs(predicted - wanted)[valid])
+            still.append(np.abs(np.broadcast_to(current, wanted.shape) - wanted)[valid])
         e, h = 1e3 * np.concatenate(errors).astype(float), 1e3 * np.concatenate(still).astype(float)
         out[name] = {"frames": len(chosen), "mean_xyz": np.round(e.mean(0), 1).tolist(), "p90_xyz": np.round(np.percentile(e, 90, axis=0), 1).tolist(),
                      "hold_still_mean_xyz": np.round(h.mean(0), 1).tolist()}  # fmt: skip
