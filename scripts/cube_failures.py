@@ -132,6 +132,64 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
     return out
 
 
+def on_top(above: np.ndarray, below: np.ndarray) -> np.ndarray:
+    """Frames (T,) in which cube `above` sits on `below` within the task's tolerances (8 mm
+    horizontally, 5 mm of the stacked height); centres (T, 3)."""
+    from vihateleop_envs.tasks.cube_stack import STACK_TOLERANCE_M
+
+    horizontal = np.linalg.norm(above[:, :2] - below[:, :2], axis=1)
+    return (horizontal < STACK_TOLERANCE_M) & (np.abs(above[:, 2] - below[:, 2] - CUBE_M) < 0.005)
+
+
+def classify_yellow(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) -> dict | None:
+    """After blue is first set on red (on it and out of the hand), what happened to yellow
+    (module docstring); None if blue never was."""
+    p = positions(states)
+    pinch, red, blue, yellow = p["pinch"], p["red"], p["blue"], p["yellow"]
+    blue_in_hand = np.linalg.norm(pinch - blue, axis=1) < HELD_M
+    blue_set = on_top(blue, red) & ~blue_in_hand
+    if not blue_set.any():
+        return None
+    t0 = int(blue_set.argmax())
+    pinch, red, blue, yellow, blue_in_hand = pinch[t0:], red[t0:], blue[t0:], yellow[t0:], blue_in_hand[t0:]
+    tower = on_top(blue, red)
+    yellow_lifted = np.flatnonzero(yellow[:, 2] > CUBE_M / 2 + LIFT_M)
+    t_lift = int(yellow_lifted[0]) if len(yellow_lifted) else len(yellow)
+    yellow_in_hand = np.linalg.norm(pinch - yellow, axis=1) < HELD_M
+    held = yellow_in_hand & (yellow[:, 2] > CUBE_M / 2 + LIFT_M)
+    height = yellow[:, 2] - (blue[:, 2] + CUBE_M)  # yellow's centre above its stacked height
+    offset = np.linalg.norm(yellow[:, :2] - blue[:, :2], axis=1)
+    if carried(pinch[:t_lift], blue[:t_lift]).any():
+        outcome = "blue_taken_back"
+    elif not tower[:t_lift].all():
+        outcome = "tower_knocked"
+    elif t_lift == len(yellow):
+        outcome = "yellow_never_lifted"
+    elif yellow_in_hand[-1]:
+        outcome = "yellow_still_held"
+    elif on_top(yellow[-1:], blue[-1:])[0] and tower[-1]:
+        outcome = "yellow_on_blue"
+    elif not tower[-1]:
+        outcome = "tower_knocked_by_yellow"
+    else:
+        outcome = "yellow_off_target"
+    released = release(yellow, blue, height, yellow_in_hand, held)
+    out = {
+        "yellow_outcome": outcome,
+        "blue_set_s": round(t0 * dt_s, 2),
+        "yellow_lift_s": round((t0 + t_lift) * dt_s, 2) if t_lift < len(yellow) else None,
+        "yellow_reach_mm": round(float(np.linalg.norm(pinch - yellow, axis=1)[: t_lift + 1].min()) * 1e3, 1),
+        "yellow_final_offset_mm": round(float(offset[-1]) * 1e3, 1),
+        "yellow_final_height_mm": round(float(height[-1]) * 1e3, 1),
+        "yellow_hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & yellow_in_hand)) * dt_s, 2),
+        **{f"yellow_{key}": value for key, value in released.items()},
+    }
+    if anchors is not None:
+        tail = anchors[t0:]
+        out["yellow_anchor"] = {"before_lift": dict(Counter(tail[:t_lift])), "carry": dict(Counter(a for a, h in zip(tail, held) if h))}
+    return out
+
+
 def release(blue: np.ndarray, red: np.ndarray, height: np.ndarray, in_hand: np.ndarray, held: np.ndarray) -> dict:
     """Where blue left the hand after its first carry (module docstring); Nones if it was never carried."""
     if not held.any():
@@ -392,6 +450,7 @@ def main() -> None:
     parser.add_argument("--operator", action="store_true", help="the synthetic operators' grasps on the same seeds instead")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=5000)
+    parser.add_argument("--seeds", type=lambda text: [int(v) for v in text.split(",")], help="comma-separated episode seeds instead of --seed/--episodes")
     parser.add_argument("--blend-steps", type=int)
     parser.add_argument("--episode-noise", action="store_true", help="every chunk of an episode sampled from the same noise (RolloutSettings)")
     parser.add_argument("--json", type=Path)
@@ -445,7 +504,8 @@ def main() -> None:
     grasp_frame = grasp_recorder(env)
     colour_names = anchor_colour_names(runner)
     rows = []
-    for seed in tqdm(range(args.seed, args.seed + args.episodes), desc="episodes"):
+    seeds = args.seeds or list(range(args.seed, args.seed + args.episodes))
+    for seed in tqdm(seeds, desc="episodes"):
         obs, _ = env.reset(seed=seed)
         runner.reset([seed])
         states, frames, anchors, success = [obs["privileged_state"]], [grasp_frame()], [], False
@@ -460,7 +520,8 @@ def main() -> None:
                 break
         anchors.append(anchors[-1])  # the last state has no action: its anchor is the last step's
         classified = classify(np.asarray(states), dt_s, anchors if colour_names else None)
-        rows.append({"seed": seed, "success": success, **classified, "grasp": grasp(np.asarray(frames), dt_s)})
+        yellow = classify_yellow(np.asarray(states), dt_s, anchors if colour_names else None)
+        rows.append({"seed": seed, "success": success, **classified, "grasp": grasp(np.asarray(frames), dt_s), "yellow": yellow})
         print(json.dumps(rows[-1]), flush=True)
     env.close()
     summary = {"policy": str(args.policy), "episodes": len(rows), "outcomes": dict(Counter(r["outcome"] for r in rows)),
@@ -468,12 +529,13 @@ def main() -> None:
                "median_hover_s": float(np.median([r["hover_s"] for r in rows])),
                "median_carry_mm": float(np.median([r["carry_mm"] for r in rows if r["carry_mm"] is not None] or [np.nan])),
                "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan])),
-               "grasp": grasp_summary(rows)}  # fmt: skip
+               "grasp": grasp_summary(rows),
+               "yellow_outcomes": dict(Counter(r["yellow"]["yellow_outcome"] for r in rows if r["yellow"]))}  # fmt: skip
     if colour_names:
         summary["carry_anchor"] = dict(sum((Counter(r["carry_anchor"]) for r in rows), Counter()))
     print(json.dumps(summary))
     if args.json:
-        command = f"python scripts/cube_failures.py {args.policy} --episodes {args.episodes} --seed {args.seed}"
+        command = f"python scripts/cube_failures.py {args.policy} " + (f"--seeds {','.join(map(str, args.seeds))}" if args.seeds else f"--episodes {args.episodes} --seed {args.seed}")
         command += f" --blend-steps {args.blend_steps}" if args.blend_steps is not None else ""
         command += " --episode-noise" if args.episode_noise else ""
         write_text_atomic(args.json, json.dumps({"command": command, **summary, "rows": rows}, indent=2) + "\n")

@@ -28,7 +28,12 @@ destination's:
     anchor  = c_{place_on(h)}   for the held h nearest r whose destination is visible
 
 (its destination anchors even when it is not resting: the cube already stacked, the next one's
-support). The nearest resting object is the one to take hold of only if the hand starts nearest
+support). Measured in the table plane, a cube just set on its destination stays held while the
+hand rises from it, and the anchor stays the destination until the hand has moved `held_m` away
+sideways, which, anchored there, nothing tells it to do: on CubeStack a policy trained so held
+the hand over the red cube for the rest of 6 of 12 episodes after it set blue down. With
+`held_3d` the distance is the full |c_k - r|, so that rising from the released cube ends the
+carry. The nearest resting object is the one to take hold of only if the hand starts nearest
 it; with `in_order` the anchor while nothing is held is instead the next object to move, the first
 in stacking order (an object before the ones set on it) still on the table or in the hand:
 
@@ -99,7 +104,8 @@ class AnchorRule:
     points that makes a resting object seen well enough to latch its centroid (0: no latching)
     with the horizontal move (m) past which the latched centroid is dropped, and whether the
     anchor while nothing is held is the next object to move (`in_order`, needs `place_on`), and
-    the scale (m) of the anchored positions' compander (0: none)."""
+    the scale (m) of the anchored positions' compander (0: none), and whether a held object's
+    distance from the pinch point is measured in 3D instead of the table plane (`held_3d`)."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -113,6 +119,7 @@ class AnchorRule:
     latch_max_m: float = 0.025
     in_order: bool = False
     compand_m: float = 0.0
+    held_3d: bool = False
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -132,6 +139,8 @@ class AnchorRule:
             raise ValueError(f"anchor compand_m must be >= 0, got {self.compand_m}")
         if self.in_order and self.place_on is None:
             raise ValueError("anchor in_order needs place_on (the stacking order)")
+        if self.held_3d and self.place_on is None:
+            raise ValueError("anchor held_3d needs place_on (it says when a held object's destination anchors)")
         if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
             raise ValueError(f"anchor latch_fraction must lie in [0, 1] and latch_max_m be positive, got {self.latch_fraction}, {self.latch_max_m}")
 
@@ -261,7 +270,8 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
         chosen, found = np.where(nxt >= 0, nxt, chosen), found | (nxt >= 0)
     if rule.place_on is not None:
         destination = np.asarray(rule.place_on)
-        carrying = visible & ~resting & (distance < rule.held_m) & (destination >= 0)
+        reach = np.linalg.norm(np.nan_to_num(centroids) - reference[:, None], axis=-1) if rule.held_3d else distance
+        carrying = visible & ~resting & (reach < rule.held_m) & (destination >= 0)
         carrying &= visible[:, np.maximum(destination, 0)]  # its destination in view
         held = np.argmin(np.where(carrying, distance, np.inf), axis=1)
         placing = carrying.any(axis=1)

@@ -134,6 +134,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_in_order: with object_anchor_place_on, the anchor while nothing is held is
             the next object to move (the first in stacking order still on the table or in the
             hand), not the resting one nearest the pinch point (`anchors.py`).
+        object_anchor_held_3d: with object_anchor_place_on, a lifted object is held while its
+            centroid is within 4 cm of the pinch point in 3D, not only in the table plane, so
+            that the carry ends as the hand rises from the cube it let go (`anchors.py`).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -193,6 +196,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_latch_fraction: float = 0.0
     object_anchor_in_order: bool = False
     object_anchor_compand_m: float = 0.0
+    object_anchor_held_3d: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -330,7 +334,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         return AnchorRule(tuple(tuple(float(v) for v in c) for c in self.object_anchor_colours),
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
                           place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction),
-                          in_order=bool(self.object_anchor_in_order), compand_m=float(self.object_anchor_compand_m))  # fmt: skip
+                          in_order=bool(self.object_anchor_in_order), compand_m=float(self.object_anchor_compand_m),
+                          held_3d=bool(self.object_anchor_held_3d))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -59,6 +59,23 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     carried = (states[:, 12] > 0.045).nonzero()[0]
     assert classify(states[: carried[5]], 0.05)["outcome"] == "still_held"
 
+    yellow = script.classify_yellow
+    assert yellow(states[: carried[5]], 0.05) is None  # blue not yet set on red
+    stage = yellow(states, 0.05, anchors)
+    assert stage["yellow_outcome"] == "yellow_on_blue" and stage["yellow_final_offset_mm"] < 8
+    assert abs(stage["yellow_release_height_mm"]) < 5 and stage["yellow_release_offset_mm"] < 8
+    assert stage["blue_set_s"] < stage["yellow_lift_s"] and stage["yellow_reach_mm"] < 30
+    assert stage["yellow_anchor"]["carry"] == {"red": int(script.carried(p["pinch"], p["yellow"]).sum())}
+    t_lift = round(stage["yellow_lift_s"] / 0.05)
+    assert yellow(states[:t_lift], 0.05)["yellow_outcome"] == "yellow_never_lifted"
+    assert yellow(states[: t_lift + 5], 0.05)["yellow_outcome"] == "yellow_still_held"
+    toppled = states.copy()
+    toppled[t_lift - 5:, 10] += 0.05  # blue pushed off red before yellow is taken
+    assert yellow(toppled, 0.05)["yellow_outcome"] == "tower_knocked"
+    missed = states.copy()
+    missed[-5:, 17] += 0.03  # yellow off blue at the end, the tower standing
+    assert yellow(missed, 0.05)["yellow_outcome"] == "yellow_off_target"
+
 
 def test_the_operator_touches_blue_at_the_pinch_centre_and_a_shift_across_the_axis_reads_as_one():
     import gymnasium as gym

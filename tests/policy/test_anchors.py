@@ -190,34 +190,58 @@ def test_in_order_the_anchor_is_the_next_cube_to_move_wherever_the_hand_starts(c
     assert np.all(ordered[carried] == red)
 
 
+COLOURS3 = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0))
+"""Synthetic scenes: red, blue and yellow objects of five points each, all at their centres."""
+START3 = np.repeat(np.array([[0.5, 0.0, 0.03], [0.66, 0.0, 0.03], [0.7, 0.2, 0.03]]), 5, 0)[None]
+RGB3 = np.repeat(np.array(COLOURS3), 5, 0)[None]
+
+
+def synthetic_anchor(rule: AnchorRule, cloud: np.ndarray, rgb: np.ndarray, pinch) -> int:
+    """The anchor's index for one synthetic scene (after START3) with the pinch point at `pinch`."""
+    flange = np.zeros((1, 9))
+    flange[0, :3], flange[0, 3], flange[0, 7] = pinch, 1.0, 1.0
+    return int(choose_anchors(cloud, rgb, START3, RGB3, flange, rule)[1][0].argmax())
+
+
 def test_in_order_a_cube_off_the_table_and_out_of_the_hand_is_done():
     """Synthetic: blue (order: blue on red, yellow on blue) is next while it rests on the table or
     sits in the hand; raised and away from the hand, or hidden, it is done and yellow is next (once
     the hand is no longer over it: until then it counts as carried, anchored at its destination)."""
-    colours3 = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 1.0, 0.0))
-    centres = np.array([[0.5, 0.0, 0.03], [0.66, 0.0, 0.03], [0.7, 0.2, 0.03]])
-    start = np.repeat(centres, 5, 0)[None]
-    colours = np.repeat(np.array(colours3), 5, 0)[None]
-    rule = AnchorRule(colours3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True)
+    rule = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True)
     assert rule.stacking_order == (1, 2)
-    assert AnchorRule(colours3, place_on=(2, -1, 1)).stacking_order == (2, 0)
-
-    def chosen(cloud, rgb, pinch) -> int:
-        flange = np.zeros((1, 9))
-        flange[0, :3], flange[0, 3], flange[0, 7] = pinch, 1.0, 1.0
-        return int(choose_anchors(cloud, rgb, start, colours, flange, rule)[1][0].argmax())
-
-    assert chosen(start, colours, [0.5, 0.0, 0.2]) == 1  # over red, blue resting: blue
-    stacked = start.copy()
-    stacked[0, 5:10] = centres[0] + [0.0, 0.0, 0.05]
-    assert chosen(stacked, colours, stacked[0, 5] + [0.0, 0.0, 0.01]) == 0  # blue in the hand over red: its destination
-    assert chosen(stacked, colours, stacked[0, 5] + [0.0, 0.0, 0.1]) == 0  # let go, straight above: still its destination's frame
-    assert chosen(stacked, colours, [0.6, 0.1, 0.15]) == 2  # the hand gone from the tower: yellow
-    hidden = colours.copy()
+    assert AnchorRule(COLOURS3, place_on=(2, -1, 1)).stacking_order == (2, 0)
+    assert synthetic_anchor(rule, START3, RGB3, [0.5, 0.0, 0.2]) == 1  # over red, blue resting: blue
+    stacked = START3.copy()
+    stacked[0, 5:10] = START3[0, 0] + [0.0, 0.0, 0.05]
+    assert synthetic_anchor(rule, stacked, RGB3, stacked[0, 5] + [0.0, 0.0, 0.01]) == 0  # blue in the hand over red: its destination
+    assert synthetic_anchor(rule, stacked, RGB3, stacked[0, 5] + [0.0, 0.0, 0.1]) == 0  # let go, straight above: still its destination's
+    assert synthetic_anchor(rule, stacked, RGB3, [0.6, 0.1, 0.15]) == 2  # the hand gone from the tower: yellow
+    hidden = RGB3.copy()
     hidden[0, 5:10] = 0.5
-    assert chosen(start, hidden, [0.5, 0.0, 0.2]) == 2
+    assert synthetic_anchor(rule, START3, hidden, [0.5, 0.0, 0.2]) == 2
     with pytest.raises(ValueError, match="in_order needs place_on"):
-        AnchorRule(colours3, in_order=True)
+        AnchorRule(COLOURS3, in_order=True)
+
+
+def test_held_in_3d_the_carry_ends_as_the_hand_rises_and_the_top_cube_anchors_on_its_support():
+    """Synthetic: measured in 3D, blue let go on red stops being carried once the hand rises 4 cm,
+    and yellow carried over the tower is anchored on blue even where blue's centroid is nearer the
+    pinch point in the table plane (the plane rule then takes blue for the held cube: red)."""
+    plane = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True)
+    full = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True)
+    stacked = START3.copy()
+    stacked[0, 5:10] = START3[0, 0] + [0.0, 0.0, 0.05]
+    above = stacked[0, 5] + [0.0, 0.0, 0.01]
+    assert synthetic_anchor(full, stacked, RGB3, above) == synthetic_anchor(plane, stacked, RGB3, above) == 0  # in the hand
+    risen = stacked[0, 5] + [0.0, 0.0, 0.06]
+    assert synthetic_anchor(plane, stacked, RGB3, risen) == 0 and synthetic_anchor(full, stacked, RGB3, risen) == 2
+    tower = stacked.copy()
+    tower[0, 10:15] = stacked[0, 5] + [0.004, 0.0, 0.06]  # yellow in the hand, 1 cm over its place, 4 mm off
+    pinch = tower[0, 10]
+    assert synthetic_anchor(plane, tower, RGB3, pinch + [-0.003, 0.0, 0.0]) == 0  # blue's axis nearer: "blue held"
+    assert synthetic_anchor(full, tower, RGB3, pinch + [-0.003, 0.0, 0.0]) == 1
+    with pytest.raises(ValueError, match="held_3d needs place_on"):
+        AnchorRule(COLOURS3, held_3d=True)
 
 
 def test_a_latched_anchor_keeps_the_occluded_cubes_centroid_as_last_seen_well(cube_demos):
@@ -332,9 +356,9 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     companded.run(progress=False)
     [result] = run_episodes(tmp_path / "companded" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
     assert result.n_steps == 24
-    with pytest.raises(TrainingError, match="in_order needs place_on"):
-        Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | dict(object_anchor_in_order=True),
-                TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")  # fmt: skip
+    for bad, message in ((dict(object_anchor_in_order=True), "in_order needs place_on"), (dict(object_anchor_held_3d=True), "held_3d needs place_on")):
+        with pytest.raises(TrainingError, match=message):
+            Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
     for bad in (dict(action_space="joints"), dict(n_obs_steps=2, horizon=8), dict(scene_context=False)):
         with pytest.raises(TrainingError, match="object_anchor_colours"):
             Trainer(cube_demos / "data", tmp_path / "bad", "vision", TINY | bad, TrainConfig(steps=1, batch_size=8, holdout_episodes=1), "cpu")
