@@ -1,6 +1,6 @@
 """How a CubeStack policy's placings fail: which cube it lifts, where it sets the blue cube down.
 
-    python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000] [--blend-steps 4] [--json out.json]
+    python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000 | --seeds S,S,..] [--blend-steps 4] [--json out.json]
     python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150 [--json out.json]
     python scripts/cube_failures.py --operator [--episodes 20] [--seed 5000] [--json out.json]
     python scripts/cube_failures.py RUN --open-loop CONFIG --demos DATASET [--frames 400] [--json out.json]
@@ -35,6 +35,17 @@ in the demonstrations under the nearest-resting rule and with destinations (`pla
 from their point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
 over red, how far red's anchor is from its true centre as red is hidden, as seen and latched
 (`release_anchor_error`).
+
+After blue is first set on red (on it within the task's tolerances and out of the hand), the
+tower's stage (`yellow`, None if blue never was): `yellow_outcome` is `blue_taken_back` (blue
+carried again before yellow rose), `tower_knocked` (blue off red before yellow rose),
+`yellow_never_lifted`, `yellow_still_held` (in the hand at the end), `yellow_on_blue` (on blue,
+blue on red, at the end), `tower_knocked_by_yellow` (blue off red at the end) or
+`yellow_off_target`; with the closest the pinch point came to yellow before it rose
+(`yellow_reach_mm`), yellow's release, hover and final offset from blue as blue's above, and for
+an anchored policy the anchors before yellow rose and while it was carried (`yellow_anchor`: the
+cube to set yellow on is blue). `--seeds 1000,1002` rolls out those seeds instead (a benchmark's
+failures).
 
 How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the

@@ -399,7 +399,9 @@ class Trainer:
         batch = self.dataset.batch(self.holdout)
         if self.anchors is not None:  # errors of anchored positions are those of the positions
             batch, _ = anchor_batch(batch, self.anchors)
-        row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, batch, seed=self.train_cfg.seed)
+        compand_m = self.anchors.compand_m if self.anchors is not None else 0.0
+        row = {"step": self.step} | open_loop_error(self.ema, self.preprocessor, self.postprocessor, batch, seed=self.train_cfg.seed,
+                                                    compand_m=compand_m)  # fmt: skip
         self.validation.append(row)
         logger.info("step %d: held-out open-loop error %s", self.step, describe_validation(row))
         return row

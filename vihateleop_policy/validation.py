@@ -20,6 +20,7 @@ import torch
 
 from vihateleop_policy.action_space import ARM_JOINTS, POSE_DIM
 from vihateleop_policy.action_space import JOINTS as JOINTS_PER_ARM
+from vihateleop_policy.anchors import expand
 from vihateleop_policy.configuration_vitac import ACTION, STATE
 
 
@@ -49,24 +50,29 @@ def holdout_frames(episode_index: np.ndarray, episodes: int, every: int = 10) ->
 
 
 @torch.no_grad()
-def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.Tensor], seed: int = 0) -> dict[str, Any]:
+def open_loop_error(policy, preprocessor, postprocessor, batch: dict[str, torch.Tensor], seed: int = 0,
+                    compand_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Mean absolute error per group (`error_groups`: mrad, mm) of the executed chunk, and of holding still.
 
     `batch` holds raw (unnormalised) windows as `WindowDataset.batch` returns them; the sampling
-    noise comes from a generator seeded with `seed`, so the figure is reproducible.
+    noise comes from a generator seeded with `seed`, so the figure is reproducible. With
+    `compand_m` s > 0 the flange positions are anchored positions companded with scale s
+    (`anchors.compand`): they are expanded back to metres before they are compared.
     """
     config = policy.config
     inputs = {k: v for k, v in batch.items() if k in config.batch_keys}
     noise = torch.randn((len(batch[ACTION]), config.horizon, config.output_features[ACTION].shape[0]),
                         generator=torch.Generator().manual_seed(seed))  # fmt: skip
-    chunk = postprocessor(policy.model.generate_actions(preprocessor(inputs), noise.to(policy.config.device)))
+    chunk = postprocessor(policy.model.generate_actions(preprocessor(inputs), noise.to(policy.config.device))).cpu().numpy()
     start = config.n_obs_steps - 1
     wanted = batch[ACTION][:, start : start + config.n_action_steps].numpy()
     valid = ~batch[f"{ACTION}_is_pad"][:, start : start + config.n_action_steps].numpy()
     current = batch[STATE][:, -1:].numpy()
+    if config.action_space == "flange" and compand_m > 0:
+        chunk, wanted, current = (np.concatenate([expand(a[..., :3], compand_m), a[..., 3:]], axis=-1) for a in (chunk, wanted, current))
     out: dict[str, Any] = {"frames": int(len(wanted))}
     for name, (columns, unit) in error_groups(wanted.shape[-1], config.action_space).items():
-        err = np.abs(chunk.cpu().numpy()[..., columns] - wanted[..., columns])[valid]
+        err = np.abs(chunk[..., columns] - wanted[..., columns])[valid]
         still = np.abs(np.broadcast_to(current[..., columns], wanted[..., columns].shape) - wanted[..., columns])[valid]
         out[f"{name}_{unit}"] = float(err.mean() * 1e3)
         out[f"{name}_hold_still_{unit}"] = float(still.mean() * 1e3)

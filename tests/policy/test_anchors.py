@@ -354,6 +354,8 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
                         TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
     assert torch.all(position_range(companded) < 0.8 * position_range(trainer))
     companded.run(progress=False)
+    linear, expanded = trainer.validation[-1], companded.validation[-1]  # the same held-out frames, in mm either way
+    assert expanded["flange_hold_still_mm"] == pytest.approx(linear["flange_hold_still_mm"], rel=1e-4)
     [result] = run_episodes(tmp_path / "companded" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=24)
     assert result.n_steps == 24
     for bad, message in ((dict(object_anchor_in_order=True), "in_order needs place_on"), (dict(object_anchor_held_3d=True), "held_3d needs place_on")):
