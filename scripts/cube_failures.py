@@ -30,9 +30,10 @@ carry is a cube let go near its start). For an anchored policy, which cube ancho
 the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET`
 prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles, with how high they carry
-blue over red (`over_red_height_mm`); and the carry's anchors
-in the demonstrations under the nearest-resting rule and with destinations (`place_on`), found
-from their point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
+blue over red (`over_red_height_mm`); and the anchors of blue's and yellow's carries and
+between them in the demonstrations under the nearest-resting rule, with destinations
+(`place_on`), in stacking order and in order with held objects found in 3D, found from their
+point clouds as at training (`vihateleop_policy/anchors.py`), and where blue is let go
 over red, how far red's anchor is from its true centre as red is hidden, as seen and latched
 (`release_anchor_error`).
 
@@ -342,8 +343,10 @@ def demo_in_hand_offsets(dataset: Path) -> dict:
 
 
 def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
-    """The anchor's colour over the demonstrations' carry steps (`carried`) under CubeStack's
-    nearest-resting rule and with its destinations (blue on red, yellow on blue): steps per colour.
+    """The anchor's colour over the demonstrations' carry steps (`carried`) of blue and of yellow,
+    and from blue's set-down on red to yellow's lift, under CubeStack's nearest-resting rule, with
+    its destinations (blue on red, yellow on blue), in stacking order, and in order with held
+    objects found in 3D (`AnchorRule.held_3d`): steps per colour.
     And at the last carry step over red (blue within 3 cm of its axis), where blue is let go: red's
     visible points then and at the start, and its anchor's horizontal error from red's true centre
     (mm) at the start, as seen then and latched (`latch_fraction`): each error's spread about its
@@ -356,24 +359,35 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     from vihateleop_policy.anchors import AnchorRule, choose_anchors, latched_column, object_centroids
 
     colours = tuple(COLOURS[name][:3] for name in CUBES)
-    rules = {"nearest": AnchorRule(colours), "place_on": AnchorRule(colours, place_on=(-1, 0, 1))}
+    rules = {"nearest": AnchorRule(colours), "place_on": AnchorRule(colours, place_on=(-1, 0, 1)),
+             "in_order": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True),
+             "in_order_held_3d": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True, held_3d=True)}  # fmt: skip
     latching = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction)
     columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
     kinematics, counts = FlangeKinematics(), {name: Counter() for name in rules}
+    yellow_counts, between_counts = {name: Counter() for name in rules}, {name: Counter() for name in rules}
     at_release: dict[str, list] = {"red_points_start": [], "red_points_release": []}
     errors: dict[str, list] = {"start": [], "seen": [], "latched": []}
     for e in np.unique(episode):
         rows = table[np.flatnonzero(episode == e)]
         p = positions(np.asarray(rows["observation.environment_state"]))
-        held = carried(p["pinch"], p["blue"])
+        held, yellow_held = carried(p["pinch"], p["blue"]), carried(p["pinch"], p["yellow"])
         cloud, rgb = np.asarray(rows["observation.point_cloud"]), np.asarray(rows["observation.point_cloud_rgb"])
-        start = (np.repeat(cloud[:1], held.sum(), 0), np.repeat(rgb[:1], held.sum(), 0))  # the episode's first cloud
-        flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float)[held], arm_joints=False)
+        start = (np.repeat(cloud[:1], len(cloud), 0), np.repeat(rgb[:1], len(cloud), 0))  # the episode's first cloud
+        flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float), arm_joints=False)
+        blue_set = on_top(p["blue"], p["red"]) & (np.linalg.norm(p["pinch"] - p["blue"], axis=1) >= HELD_M)
+        yellow_up = np.flatnonzero(p["yellow"][:, 2] > CUBE_M / 2 + LIFT_M)
+        between = np.zeros(len(cloud), bool)  # blue set on red, yellow not yet lifted
+        if blue_set.any():
+            between[int(blue_set.argmax()) : int(yellow_up[0]) if len(yellow_up) else len(cloud)] = True
         for name, rule in rules.items():
-            _, onehot = choose_anchors(cloud[held], rgb[held], *start, flange, rule)
-            counts[name].update(CUBES[k] if onehot[i].any() else "none" for i, k in enumerate(onehot.argmax(1)))
+            _, onehot = choose_anchors(cloud, rgb, *start, flange, rule)
+            colour = np.array([CUBES[k] if onehot[i].any() else "none" for i, k in enumerate(onehot.argmax(1))])
+            counts[name].update(colour[held])
+            yellow_counts[name].update(colour[yellow_held])
+            between_counts[name].update(colour[between])
         over_red = np.flatnonzero(held & (np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03))
         if len(over_red):
             t, red = over_red[-1], CUBES.index("red")
@@ -386,6 +400,8 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     for name, e in errors.items():
         at_release[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
+            "yellow_carry_anchor": {k: dict(v) for k, v in yellow_counts.items()},
+            "blue_set_to_yellow_lift_anchor": {k: dict(v) for k, v in between_counts.items()},
             "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction,
                                      **{k: quartiles(v) for k, v in at_release.items()}}}  # fmt: skip
 

@@ -48,6 +48,10 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     demos = summary["carry_anchor"]  # from the point clouds, as at training
     assert sum(demos["nearest"].values()) == sum(demos["place_on"].values()) == carry_steps
     assert demos["place_on"] == {"red": carry_steps}
+    yellow_carry = summary["yellow_carry_anchor"]["in_order_held_3d"]  # yellow over the tower: anchored on blue, in 3D
+    assert yellow_carry.get("blue", 0) >= 0.95 * int(script.carried(p["pinch"], p["yellow"]).sum())
+    between = summary["blue_set_to_yellow_lift_anchor"]
+    assert between["in_order_held_3d"].get("yellow", 0) > between["in_order"].get("yellow", 0)  # no longer red while the hand rises
     over_red = script.demo_in_hand_offsets(tmp_path / "data")["over_red_height_mm"]["max"]
     assert 50 < over_red < 75  # the operator brings blue 6 cm over its target, then lowers it
     error = summary["release_anchor_error"]  # blue over red hides most of it
