@@ -30,10 +30,13 @@ destination's:
 (its destination anchors even when it is not resting: the cube already stacked, the next one's
 support). Measured in the table plane, a cube just set on its destination stays held while the
 hand rises from it, and the anchor stays the destination until the hand has moved `held_m` away
-sideways, which, anchored there, nothing tells it to do: on CubeStack a policy trained so held
-the hand over the red cube for the rest of 6 of 12 episodes after it set blue down. With
-`held_3d` the distance is the full |c_k - r|, so that rising from the released cube ends the
-carry. The nearest resting object is the one to take hold of only if the hand starts nearest
+sideways, which, anchored there, nothing tells it to do (on CubeStack a policy trained so held
+the hand over red to the end in 6 of 12 episodes that failed after it set blue down), and as the
+next cube comes over the tower, the one under it, nearer the pinch point's axis, is taken for the
+held one (in CubeStack's demonstrations half of yellow's carry is anchored on red). With
+`held_3d` the distance, for both the test and the nearest, is the full |c_k - r|, so that rising
+from the released cube ends the carry, and the cube in the hand, not the one under it, is the
+held one. The nearest resting object is the one to take hold of only if the hand starts nearest
 it; with `in_order` the anchor while nothing is held is instead the next object to move, the first
 in stacking order (an object before the ones set on it) still on the table or in the hand:
 
@@ -273,7 +276,7 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
         reach = np.linalg.norm(np.nan_to_num(centroids) - reference[:, None], axis=-1) if rule.held_3d else distance
         carrying = visible & ~resting & (reach < rule.held_m) & (destination >= 0)
         carrying &= visible[:, np.maximum(destination, 0)]  # its destination in view
-        held = np.argmin(np.where(carrying, distance, np.inf), axis=1)
+        held = np.argmin(np.where(carrying, reach, np.inf), axis=1)
         placing = carrying.any(axis=1)
         chosen = np.where(placing, destination[held], chosen)
         found |= placing

@@ -226,7 +226,8 @@ def test_in_order_a_cube_off_the_table_and_out_of_the_hand_is_done():
 def test_held_in_3d_the_carry_ends_as_the_hand_rises_and_the_top_cube_anchors_on_its_support():
     """Synthetic: measured in 3D, blue let go on red stops being carried once the hand rises 4 cm,
     and yellow carried over the tower is anchored on blue even where blue's centroid is nearer the
-    pinch point in the table plane (the plane rule then takes blue for the held cube: red)."""
+    pinch point in the table plane (the plane rule then takes blue for the held cube: red), and
+    where blue too is within 4 cm of the pinch point (the nearer in 3D is the held one)."""
     plane = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True)
     full = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True)
     stacked = START3.copy()
@@ -240,6 +241,9 @@ def test_held_in_3d_the_carry_ends_as_the_hand_rises_and_the_top_cube_anchors_on
     pinch = tower[0, 10]
     assert synthetic_anchor(plane, tower, RGB3, pinch + [-0.003, 0.0, 0.0]) == 0  # blue's axis nearer: "blue held"
     assert synthetic_anchor(full, tower, RGB3, pinch + [-0.003, 0.0, 0.0]) == 1
+    pressed = tower.copy()
+    pressed[0, 10:15] -= [0.0, 0.0, 0.025]  # yellow pushed onto blue: blue too within 4 cm, yellow nearer
+    assert synthetic_anchor(full, pressed, RGB3, pressed[0, 10] + [-0.003, 0.0, 0.0]) == 1
     with pytest.raises(ValueError, match="held_3d needs place_on"):
         AnchorRule(COLOURS3, held_3d=True)
 
