@@ -351,7 +351,8 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     visible points then and at the start, and its anchor's horizontal error from red's true centre
     (mm) at the start, as seen then and latched (`latch_fraction`): each error's spread about its
     mean over the episodes (|e - mean e|; the mean is a bias the policy learns, the spread is not):
-    quartiles."""
+    quartiles. The same for blue where yellow is let go over it, as seen and latched since it was
+    set (`AnchorRule.latch_set`), with the mean errors."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
@@ -363,6 +364,7 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
              "in_order": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True),
              "in_order_held_3d": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True, held_3d=True)}  # fmt: skip
     latching = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction)
+    latching_set = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction, held_3d=True, latch_set=True)
     columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
@@ -370,6 +372,8 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     yellow_counts, between_counts = {name: Counter() for name in rules}, {name: Counter() for name in rules}
     at_release: dict[str, list] = {"red_points_start": [], "red_points_release": []}
     errors: dict[str, list] = {"start": [], "seen": [], "latched": []}
+    blue_errors: dict[str, list] = {"seen": [], "latched": []}
+    blue_points: list[int] = []
     for e in np.unique(episode):
         rows = table[np.flatnonzero(episode == e)]
         p = positions(np.asarray(rows["observation.environment_state"]))
@@ -397,11 +401,24 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
             at_release["red_points_release"].append(n[1, red])
             for name, anchor in (("start", centroids[0, red]), ("seen", centroids[1, red]), ("latched", latched)):
                 errors[name].append(1000 * (anchor - p["red"][t])[:2])
+        over_blue = np.flatnonzero(yellow_held & (np.linalg.norm((p["yellow"] - p["blue"])[:, :2], axis=1) < 0.03))
+        if len(over_blue) and blue_set.any():  # where yellow is let go: blue's anchor as seen and latched since it was set
+            t, blue = over_blue[-1], CUBES.index("blue")
+            centroids, n = object_centroids(cloud[[t]], rgb[[t]], latching_set)
+            latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching_set, flange_pose=flange[: t + 1])[t, blue]
+            blue_points.append(n[0, blue])
+            for name, anchor in (("seen", centroids[0, blue]), ("latched", latched)):
+                blue_errors[name].append(1000 * (anchor - p["blue"][t])[:2])
     for name, e in errors.items():
         at_release[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
+    at_yellow_release: dict[str, object] = {"episodes": len(blue_points), "blue_points_release": quartiles(blue_points)}
+    for name, e in blue_errors.items():
+        at_yellow_release[f"{name}_mean_mm"] = np.round(np.mean(e, axis=0), 1).tolist()
+        at_yellow_release[f"{name}_spread_mm"] = quartiles(np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1))
     return {"carry_anchor": {k: dict(v) for k, v in counts.items()},
             "yellow_carry_anchor": {k: dict(v) for k, v in yellow_counts.items()},
             "blue_set_to_yellow_lift_anchor": {k: dict(v) for k, v in between_counts.items()},
+            "yellow_release_anchor_error": at_yellow_release,
             "release_anchor_error": {"episodes": len(errors["seen"]), "latch_fraction": latch_fraction,
                                      **{k: quartiles(v) for k, v in at_release.items()}}}  # fmt: skip
 

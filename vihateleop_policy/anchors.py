@@ -82,6 +82,18 @@ unless the current centroid has moved more than `latch_max_m` from it in the tab
 object was pushed). Objects not resting (held, stacked) anchor at their current centroid. With
 f = 0.35 the spread at the release is 2.2 mm (4.3 p90), the unoccluded start's.
 
+A cube set on another is not resting, and the next one's place inherits its centroid as seen:
+where the demonstrations let yellow go over blue, blue shows a median 30 points and its centroid's
+error spreads 3.8 mm about its mean (7.2 p90). With `latch_set` (and `latch_fraction` > 0) an
+object set (visible, not resting, and farther than `held_m` from the pinch point in 3D) is latched
+too, at its centroid in the observation since it was set where it showed the most points:
+
+    set(k) = visible(k)  and  not resting(k)  and  |c_k - r| >= held_m
+    latch at t  if  set(k)  and  n_k(t) >= max {n_k(t') : t' < t, set(k) throughout [t', t]}
+
+which brings that spread to 2.1 mm (4.4 p90), and the destination's anchor is its latched
+centroid whether it rests or is set (while it has not moved `latch_max_m` from it).
+
 On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where
 the unanchored ones were 8 mm off, and complete towers (results/benchmark/README.md, "Object
 anchors").
@@ -108,7 +120,8 @@ class AnchorRule:
     with the horizontal move (m) past which the latched centroid is dropped, and whether the
     anchor while nothing is held is the next object to move (`in_order`, needs `place_on`), and
     the scale (m) of the anchored positions' compander (0: none), and whether a held object's
-    distance from the pinch point is measured in 3D instead of the table plane (`held_3d`)."""
+    distance from the pinch point is measured in 3D instead of the table plane (`held_3d`), and
+    whether objects set on another are latched too (`latch_set`, needs `latch_fraction`)."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -123,6 +136,7 @@ class AnchorRule:
     in_order: bool = False
     compand_m: float = 0.0
     held_3d: bool = False
+    latch_set: bool = False
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -142,6 +156,8 @@ class AnchorRule:
             raise ValueError(f"anchor compand_m must be >= 0, got {self.compand_m}")
         if self.in_order and self.place_on is None:
             raise ValueError("anchor in_order needs place_on (the stacking order)")
+        if self.latch_set and self.latch_fraction <= 0:
+            raise ValueError("anchor latch_set needs latch_fraction > 0 (it latches set objects beside resting ones)")
         if self.held_3d and self.place_on is None:
             raise ValueError("anchor held_3d needs place_on (it says when a held object's destination anchors)")
         if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
@@ -194,39 +210,60 @@ def resting_objects(centroids: np.ndarray, counts: np.ndarray, start: np.ndarray
     return visible, visible & (centroids[..., 2] <= start_z + rule.lift_m)
 
 
+def set_objects(centroids: np.ndarray, visible: np.ndarray, resting: np.ndarray, reference: np.ndarray, rule: AnchorRule) -> np.ndarray:
+    """Centroids (B, K, 3), visibility and rest (B, K) and pinch points (B, 3) -> the objects set on
+    another (visible, not resting, out of the hand: at least `held_m` from the pinch point in 3D) (B, K)."""
+    return visible & ~resting & (np.linalg.norm(np.nan_to_num(centroids) - reference[:, None], axis=-1) >= rule.held_m)
+
+
 class LatchedCentroids:
-    """Each object's centroid at the latest observation where it was resting and seen well
-    (module docstring), for a batch of episodes observed step by step: `update` with every
-    observation, in order, from the episode's first. NaN for an object not yet seen well."""
+    """Each object's centroid at the latest observation where it was resting and seen well, and
+    with `latch_set` where it was set and seen best since (module docstring), for a batch of
+    episodes observed step by step: `update` with every observation, in order, from the
+    episode's first. NaN for an object not yet seen well."""
 
     def __init__(self, rule: AnchorRule) -> None:
         self.rule = rule
         self.centroids: np.ndarray | None = None
         self._start: tuple[np.ndarray, np.ndarray] | None = None
+        self._set_best: np.ndarray | None = None
 
     def reset(self) -> None:
-        self.centroids, self._start = None, None
+        self.centroids, self._start, self._set_best = None, None, None
 
-    def update(self, points: np.ndarray, rgb: np.ndarray) -> np.ndarray:
-        """One observation's clouds and colours (B, N, 3) -> the latched centroids (B, K, 3)."""
-        return self.observe(*object_centroids(points, rgb, self.rule))
+    def update(self, points: np.ndarray, rgb: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+        """One observation's clouds and colours (B, N, 3), with `latch_set` its pinch points (B, 3)
+        -> the latched centroids (B, K, 3)."""
+        return self.observe(*object_centroids(points, rgb, self.rule), reference)
 
-    def observe(self, centroids: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    def observe(self, centroids: np.ndarray, counts: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
         """`update` from the observation's object centroids and counts ((B, K, 3), (B, K))."""
         if self._start is None:
             self._start = (centroids, counts)
             self.centroids = np.full_like(centroids, np.nan)
-        _, resting = resting_objects(centroids, counts, *self._start, self.rule)
-        well_seen = resting & (counts >= self.rule.latch_fraction * self._start[1])
-        self.centroids = np.where(well_seen[..., None], centroids, self.centroids)
+            self._set_best = np.zeros(counts.shape, dtype=counts.dtype)
+        visible, resting = resting_objects(centroids, counts, *self._start, self.rule)
+        latch = resting & (counts >= self.rule.latch_fraction * self._start[1])
+        if self.rule.latch_set:
+            if reference is None:
+                raise ValueError("this anchor rule latches set objects: LatchedCentroids needs the pinch points")
+            placed = set_objects(centroids, visible, resting, reference, self.rule)
+            best = np.where(placed, self._set_best, 0)
+            seen_best = placed & (counts >= best)
+            self._set_best = np.where(seen_best, counts, best)
+            latch |= seen_best
+        self.centroids = np.where(latch[..., None], centroids, self.centroids)
         return self.centroids
 
 
 def latched_column(points: np.ndarray, rgb: np.ndarray, episode_index: np.ndarray, rule: AnchorRule,
-                   chunk: int = 4096) -> np.ndarray:  # fmt: skip
+                   chunk: int = 4096, flange_pose: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """Every frame's latched centroids (F, K, 3) for a table of clouds and colours (F, N, 3) whose
-    frames are in order within each episode (`episode_index` (F,)), as `LatchedCentroids` gives
-    them at rollout."""
+    frames are in order within each episode (`episode_index` (F,)), with `latch_set` their flange
+    poses (F, >=9), as `LatchedCentroids` gives them at rollout."""
+    if rule.latch_set and flange_pose is None:
+        raise ValueError("this anchor rule latches set objects: latched_column needs the flange poses")
+    reference = pinch_reference(flange_pose, rule) if rule.latch_set else None
     centroids = np.empty((len(points), rule.n_objects, 3))
     counts = np.empty((len(points), rule.n_objects), dtype=np.int64)
     for s in range(0, len(points), chunk):
@@ -235,7 +272,7 @@ def latched_column(points: np.ndarray, rgb: np.ndarray, episode_index: np.ndarra
     for i in range(len(points)):
         if i == 0 or episode_index[i] != episode_index[i - 1]:
             latch.reset()
-        out[i] = latch.observe(centroids[i : i + 1], counts[i : i + 1])[0]
+        out[i] = latch.observe(centroids[i : i + 1], counts[i : i + 1], None if reference is None else reference[i : i + 1])[0]
     return out
 
 
@@ -283,7 +320,8 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
     anchor = np.where(found[:, None], np.nan_to_num(centroids[rows, chosen]), 0.0)
     if rule.latch_fraction > 0:
         held_still = np.linalg.norm(latched[rows, chosen, :2] - anchor[:, :2], axis=-1) <= rule.latch_max_m  # False where NaN
-        anchor = np.where((found & resting[rows, chosen] & held_still)[:, None], latched[rows, chosen], anchor)
+        latchable = resting | set_objects(centroids, visible, resting, reference, rule) if rule.latch_set else resting
+        anchor = np.where((found & latchable[rows, chosen] & held_still)[:, None], latched[rows, chosen], anchor)
     onehot = np.zeros((len(points), rule.n_objects))
     onehot[rows[found], chosen[found]] = 1.0
     if not rule.offsets:

@@ -129,6 +129,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_latch_fraction: f > 0 anchors at a resting object's centroid as last seen
             with at least f of its starting points (while it moved less than 2.5 cm since), not as
             seen now: an occluded object's centroid moves (`anchors.py`). 0: as seen now.
+        object_anchor_latch_set: with object_anchor_latch_fraction, an object set on another (off
+            the table, out of the hand) is latched too, at its centroid where it showed the most
+            points since it was set (`anchors.py`).
         object_anchor_compand_m: s > 0 compands the anchored positions, s asinh(x / s) per axis, so
             that the network's resolution is finest near the anchor (`anchors.py`). 0: linear.
         object_anchor_in_order: with object_anchor_place_on, the anchor while nothing is held is
@@ -197,6 +200,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_in_order: bool = False
     object_anchor_compand_m: float = 0.0
     object_anchor_held_3d: bool = False
+    object_anchor_latch_set: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -335,7 +339,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
                           place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction),
                           in_order=bool(self.object_anchor_in_order), compand_m=float(self.object_anchor_compand_m),
-                          held_3d=bool(self.object_anchor_held_3d))  # fmt: skip
+                          held_3d=bool(self.object_anchor_held_3d), latch_set=bool(self.object_anchor_latch_set))  # fmt: skip
 
     @property
     def cloud_keys(self) -> tuple[str, ...]:

@@ -213,12 +213,15 @@ class PolicyRunner:
         at a new chunk the anchor is chosen anew (`anchors.choose_anchors`) and the last chunk's
         unexecuted predictions, which the new chunk is blended from, are moved to its terms. The
         latched centroids are updated at every observation."""
-        from vihateleop_policy.anchors import anchor_state, choose_anchors
+        from vihateleop_policy.anchors import anchor_state, choose_anchors, pinch_reference
 
         cloud, rgb = np.asarray(observation["point_cloud"]), np.asarray(observation["point_cloud_rgb"])
         if self._start_cloud is None:
             self._start_cloud = (cloud.copy(), rgb.copy())
-        latched = None if self._latched is None else self._latched.update(cloud, rgb)  # every observation, as the data loader's column
+        if self._latched is None:
+            latched = None
+        else:  # every observation, as the data loader's column
+            latched = self._latched.update(cloud, rgb, pinch_reference(state, self.anchors) if self.anchors.latch_set else None)
         if new_chunk:
             anchor, self._anchor_features = choose_anchors(cloud, rgb, *self._start_cloud, state, self.anchors, latched)
             if self._anchor is not None:

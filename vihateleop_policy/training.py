@@ -245,7 +245,8 @@ class Trainer:
         self.anchors = self.policy_cfg.anchor_rule
         if self.anchors is not None and self.anchors.latch_fraction > 0:
             a = self.dataset.arrays
-            self.dataset.add_frame_column(LATCHED_CENTROIDS, latched_column(a[POINT_CLOUD], a[POINT_RGB], a["episode_index"], self.anchors))
+            latched = latched_column(a[POINT_CLOUD], a[POINT_RGB], a["episode_index"], self.anchors, flange_pose=a[STATE])
+            self.dataset.add_frame_column(LATCHED_CENTROIDS, latched)
         if self.anchors is not None:  # positions relative to each window's anchor: statistics of the anchored windows
             stats.update(anchored_statistics(self.dataset, self.train_frames, self.anchors))
         if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]

@@ -52,6 +52,8 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     assert yellow_carry.get("blue", 0) >= 0.95 * int(script.carried(p["pinch"], p["yellow"]).sum())
     between = summary["blue_set_to_yellow_lift_anchor"]
     assert between["in_order_held_3d"].get("yellow", 0) > between["in_order"].get("yellow", 0)  # no longer red while the hand rises
+    blue_anchor = summary["yellow_release_anchor_error"]  # blue under yellow as yellow is let go, latched since it was set
+    assert blue_anchor["episodes"] == 1 and np.linalg.norm(blue_anchor["latched_mean_mm"]) < 20
     over_red = script.demo_in_hand_offsets(tmp_path / "data")["over_red_height_mm"]["max"]
     assert 50 < over_red < 75  # the operator brings blue 6 cm over its target, then lowers it
     error = summary["release_anchor_error"]  # blue over red hides most of it

@@ -307,6 +307,48 @@ def test_a_latched_centroid_is_dropped_when_the_object_has_moved():
             AnchorRule(rule.colours, **bad)
 
 
+def test_a_set_cube_is_latched_where_it_showed_the_most_points_since_it_was_set():
+    """Synthetic: blue set on red, seen by 5 points, then by 3 of them lying 5 mm off (yellow coming
+    over it): with `latch_set` its latched centroid stays at the 5 points' and anchors yellow's
+    carry; 5 points again, 4 mm away, replace it; taken back into the hand and set again, it is
+    latched anew. Without `latch_set`, a set cube is never latched."""
+    rule = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True,
+                      latch_fraction=0.35, latch_set=True)  # fmt: skip
+    blue_on_red = START3[0, 0] + [0.0, 0.0, 0.05]
+    stacked = START3.copy()
+    stacked[0, 5:10] = blue_on_red
+    away = np.array([[0.6, 0.2, 0.2]])
+    latch = LatchedCentroids(rule)
+    latch.update(START3, RGB3, away)
+    np.testing.assert_allclose(latch.update(stacked, RGB3, away)[0, 1], blue_on_red)
+    occluded, hidden = stacked.copy(), RGB3.copy()
+    occluded[0, 5:8] += [0.005, 0.0, 0.0]
+    hidden[0, 8:10] = 0.5
+    tower = occluded.copy()
+    tower[0, 10:15] = blue_on_red + [0.0, 0.0, 0.06]  # yellow carried 1 cm over its place
+    pinch = tower[0, 10]
+    latched = latch.update(tower, hidden, pinch[None])
+    np.testing.assert_allclose(latched[0, 1], blue_on_red)  # 3 points: not its best since it was set
+    flange = np.zeros((1, 9))
+    flange[0, :3], flange[0, 3], flange[0, 7] = pinch, 1.0, 1.0
+    np.testing.assert_allclose(choose_anchors(tower, hidden, START3, RGB3, flange, rule, latched)[0][0], blue_on_red)
+    seen = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True, latch_fraction=0.35)
+    plain = LatchedCentroids(seen)
+    for cloud, colours in ((START3, RGB3), (stacked, RGB3), (tower, hidden)):
+        plain.update(cloud, colours)
+    np.testing.assert_allclose(choose_anchors(tower, hidden, START3, RGB3, flange, seen, plain.centroids)[0][0],
+                               blue_on_red + [0.005, 0.0, 0.0])  # as seen: the 3 points' mean  # fmt: skip
+    moved = stacked.copy()
+    moved[0, 5:10] += [0.004, 0.0, 0.0]
+    np.testing.assert_allclose(latch.update(moved, RGB3, away)[0, 1], blue_on_red + [0.004, 0.0, 0.0])  # 5 points again
+    latch.update(moved, RGB3, moved[0, 5:6])  # in the hand: not set
+    np.testing.assert_allclose(latch.update(occluded, hidden, away)[0, 1], blue_on_red + [0.005, 0.0, 0.0])  # set again: anew
+    with pytest.raises(ValueError, match="needs the pinch points"):
+        LatchedCentroids(rule).update(START3, RGB3)
+    with pytest.raises(ValueError, match="latch_set needs latch_fraction"):
+        AnchorRule(COLOURS3, place_on=(-1, 0, 1), latch_set=True)
+
+
 def position_range(trainer: Trainer) -> torch.Tensor:
     """The range (max - min) the trainer's policy normalises its action positions over."""
     from lerobot.processor import UnnormalizerProcessorStep
@@ -353,6 +395,17 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     np.testing.assert_array_equal(column, expected[frames])
     latching.run(progress=False)
     [result] = run_episodes(tmp_path / "latched" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
+    assert result.n_steps == 8
+    set_latching = TINY | dict(object_anchor_latch_fraction=0.35, object_anchor_place_on=[-1, 0, 1], object_anchor_held_3d=True,
+                               object_anchor_latch_set=True)  # fmt: skip
+    latching_set = Trainer(cube_demos / "data", tmp_path / "latched_set", "vision", set_latching,
+                           TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
+    a, rule = latching_set.dataset.arrays, latching_set.policy_cfg.anchor_rule
+    column = latched_column(a["observation.point_cloud"], a["observation.point_cloud_rgb"], episode, rule, flange_pose=a[STATE])
+    blue = CUBES.index("blue")
+    assert not np.allclose(column[:, blue], expected[:, blue], equal_nan=True)  # blue on red is latched too
+    latching_set.run(progress=False)
+    [result] = run_episodes(tmp_path / "latched_set" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
     assert result.n_steps == 8
     companded = Trainer(cube_demos / "data", tmp_path / "companded", "vision", TINY | dict(object_anchor_compand_m=0.05),
                         TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
