@@ -79,8 +79,9 @@ the latest observation where it was resting and seen well,
     well_seen(k) = resting(k)  and  n_k >= max(min_points, f n0_k)      (n0: its points at the start)
 
 unless the current centroid has moved more than `latch_max_m` from it in the table plane (the
-object was pushed). Objects not resting (held, stacked) anchor at their current centroid. With
-f = 0.35 the spread at the release is 2.2 mm (4.3 p90), the unoccluded start's.
+object was pushed). Objects not resting (held, stacked) anchor at their current centroid (but
+see `latch_set` below). With f = 0.35 the spread at the release is 2.2 mm (4.3 p90), the
+unoccluded start's.
 
 A cube set on another is not resting, and the next one's place inherits its centroid as seen:
 where the demonstrations let yellow go over blue, blue shows a median 30 points and its centroid's
