@@ -177,10 +177,10 @@ def classify_yellow(states: np.ndarray, dt_s: float, anchors: list[str] | None =
         outcome = "tower_knocked"
     elif t_lift == len(yellow):
         outcome = "yellow_never_lifted"
+    elif on_top(yellow[-1:], blue[-1:])[0] and tower[-1]:
+        outcome = "yellow_on_blue"  # the hand may not have left it yet: a success ends the episode
     elif yellow_in_hand[-1]:
         outcome = "yellow_still_held"
-    elif on_top(yellow[-1:], blue[-1:])[0] and tower[-1]:
-        outcome = "yellow_on_blue"
     elif not tower[-1]:
         outcome = "tower_knocked_by_yellow"
     else:

@@ -85,14 +85,14 @@ unoccluded start's.
 
 A cube set on another is not resting, and the next one's place inherits its centroid as seen:
 where the demonstrations let yellow go over blue, blue shows a median 30 points and its centroid's
-error spreads 3.8 mm about its mean (7.2 p90). With `latch_set` (and `latch_fraction` > 0) an
+error spreads 3.5 mm about its mean (7.4 p90). With `latch_set` (and `latch_fraction` > 0) an
 object set (visible, not resting, and farther than `held_m` from the pinch point in 3D) is latched
 too, at its centroid in the observation since it was set where it showed the most points:
 
     set(k) = visible(k)  and  not resting(k)  and  |c_k - r| >= held_m
     latch at t  if  set(k)  and  n_k(t) >= max {n_k(t') : t' < t, set(k) throughout [t', t]}
 
-which brings that spread to 2.1 mm (4.4 p90), and the destination's anchor is its latched
+which brings that spread to 2.1 mm (4.3 p90; `scripts/cube_failures.py --demos`), and the destination's anchor is its latched
 centroid whether it rests or is set (while it has not moved `latch_max_m` from it).
 
 On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where

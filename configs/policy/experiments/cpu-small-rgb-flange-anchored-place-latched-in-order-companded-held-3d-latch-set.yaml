@@ -2,8 +2,8 @@ description: >
   cpu-small-rgb-flange-anchored-place-latched-in-order-companded-held-3d (configs/policy/experiments/cpu-small-rgb-flange-anchored-place-latched-in-order-companded-held-3d.yaml) with set cubes latched too
   (object_anchor_latch_set): blue, once set on red and out of the hand, anchors yellow's carry at its
   centroid where it showed the most points since it was set, not as seen. Where the demonstrations
-  let yellow go over blue, blue shows a median 30 points and its seen centroid's error spreads 3.8 mm
-  about its mean (p90 7.2) against the task's 8 mm; latched so, 2.1 mm (p90 4.4).
+  let yellow go over blue, blue shows a median 30 points and its seen centroid's error spreads 3.5 mm
+  about its mean (p90 7.4) against the task's 8 mm; latched so, 2.1 mm (p90 4.3).
 policy:
   point_colour: true
   action_space: flange

@@ -4,8 +4,8 @@ description: >
   in 3D, not only in the table plane. Measured in the plane, blue let go on red stays "held" while the
   hand rises from it, so the anchor stays red (6 of 12 tower-stage failures of the in-order
   visual-tactile benchmark policy held the hand over red to the end), and as yellow comes over the
-  tower blue is taken for the held cube (in 40 demonstrations 2,483 of the 5,046 yellow-carry frames
-  anchored on red instead of blue; in 3D 9).
+  tower blue is taken for the held cube (of the 145 demonstrations' 18,422 yellow-carry frames 8,533
+  anchored on red instead of blue; in 3D 18).
 policy:
   point_colour: true
   action_space: flange
