@@ -92,8 +92,9 @@ too, at its centroid in the observation since it was set where it showed the mos
     set(k) = visible(k)  and  not resting(k)  and  |c_k - r| >= held_m
     latch at t  if  set(k)  and  n_k(t) >= max {n_k(t') : t' < t, set(k) throughout [t', t]}
 
-which brings that spread to 2.1 mm (4.3 p90; `scripts/cube_failures.py --demos`), and the destination's anchor is its latched
-centroid whether it rests or is set (while it has not moved `latch_max_m` from it).
+which brings that spread to 2.1 mm (4.3 p90; `scripts/cube_failures.py --demos`), and the
+destination's anchor is its latched centroid whether it rests or is set (while it has not moved
+`latch_max_m` from it).
 
 On CubeStack the anchored policies take hold of the cube 1.4-3.3 mm off its faces' centre where
 the unanchored ones were 8 mm off, and complete towers (results/benchmark/README.md, "Object
