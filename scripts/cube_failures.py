@@ -153,17 +153,21 @@ def on_top(above: np.ndarray, below: np.ndarray) -> np.ndarray:
     return (horizontal < STACK_TOLERANCE_M) & (np.abs(above[:, 2] - below[:, 2] - CUBE_M) < 0.005)
 
 
+def set_on(pinch: np.ndarray, above: np.ndarray, below: np.ndarray) -> np.ndarray:
+    """Frames (T,) in which cube `above` sits on `below` (`on_top`) and is out of the hand."""
+    return on_top(above, below) & (np.linalg.norm(pinch - above, axis=1) >= HELD_M)
+
+
 def classify_yellow(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) -> dict | None:
     """After blue is first set on red (on it and out of the hand), what happened to yellow
     (module docstring); None if blue never was."""
     p = positions(states)
     pinch, red, blue, yellow = p["pinch"], p["red"], p["blue"], p["yellow"]
-    blue_in_hand = np.linalg.norm(pinch - blue, axis=1) < HELD_M
-    blue_set = on_top(blue, red) & ~blue_in_hand
+    blue_set = set_on(pinch, blue, red)
     if not blue_set.any():
         return None
     t0 = int(blue_set.argmax())
-    pinch, red, blue, yellow, blue_in_hand = pinch[t0:], red[t0:], blue[t0:], yellow[t0:], blue_in_hand[t0:]
+    pinch, red, blue, yellow = pinch[t0:], red[t0:], blue[t0:], yellow[t0:]
     tower = on_top(blue, red)
     yellow_lifted = np.flatnonzero(yellow[:, 2] > CUBE_M / 2 + LIFT_M)
     t_lift = int(yellow_lifted[0]) if len(yellow_lifted) else len(yellow)
@@ -381,7 +385,7 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
         cloud, rgb = np.asarray(rows["observation.point_cloud"]), np.asarray(rows["observation.point_cloud_rgb"])
         start = (np.repeat(cloud[:1], len(cloud), 0), np.repeat(rgb[:1], len(cloud), 0))  # the episode's first cloud
         flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float), arm_joints=False)
-        blue_set = on_top(p["blue"], p["red"]) & (np.linalg.norm(p["pinch"] - p["blue"], axis=1) >= HELD_M)
+        blue_set = set_on(p["pinch"], p["blue"], p["red"])
         yellow_up = np.flatnonzero(p["yellow"][:, 2] > CUBE_M / 2 + LIFT_M)
         between = np.zeros(len(cloud), bool)  # blue set on red, yellow not yet lifted
         if blue_set.any():
