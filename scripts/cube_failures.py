@@ -367,8 +367,7 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
     rules = {"nearest": AnchorRule(colours), "place_on": AnchorRule(colours, place_on=(-1, 0, 1)),
              "in_order": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True),
              "in_order_held_3d": AnchorRule(colours, place_on=(-1, 0, 1), in_order=True, held_3d=True)}  # fmt: skip
-    latching = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction)
-    latching_set = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction, held_3d=True, latch_set=True)
+    latching = AnchorRule(colours, place_on=(-1, 0, 1), latch_fraction=latch_fraction, held_3d=True, latch_set=True)
     columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode = np.asarray(table["episode_index"])
@@ -396,22 +395,21 @@ def demo_carry_anchors(dataset: Path, latch_fraction: float = 0.35) -> dict:
             counts[name].update(colour[held])
             yellow_counts[name].update(colour[yellow_held])
             between_counts[name].update(colour[between])
+        latched = latched_column(cloud, rgb, np.zeros(len(cloud), dtype=int), latching, flange_pose=flange)  # causal: row t is as at t
         over_red = np.flatnonzero(held & (np.linalg.norm((p["blue"] - p["red"])[:, :2], axis=1) < 0.03))
         if len(over_red):
             t, red = over_red[-1], CUBES.index("red")
             centroids, n = object_centroids(cloud[[0, t]], rgb[[0, t]], latching)
-            latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching)[t, red]
             at_release["red_points_start"].append(n[0, red])
             at_release["red_points_release"].append(n[1, red])
-            for name, anchor in (("start", centroids[0, red]), ("seen", centroids[1, red]), ("latched", latched)):
+            for name, anchor in (("start", centroids[0, red]), ("seen", centroids[1, red]), ("latched", latched[t, red])):
                 errors[name].append(1000 * (anchor - p["red"][t])[:2])
         over_blue = np.flatnonzero(yellow_held & (np.linalg.norm((p["yellow"] - p["blue"])[:, :2], axis=1) < 0.03))
         if len(over_blue) and blue_set.any():  # where yellow is let go: blue's anchor as seen and latched since it was set
             t, blue = over_blue[-1], CUBES.index("blue")
-            centroids, n = object_centroids(cloud[[t]], rgb[[t]], latching_set)
-            latched = latched_column(cloud[: t + 1], rgb[: t + 1], np.zeros(t + 1, dtype=int), latching_set, flange_pose=flange[: t + 1])[t, blue]
+            centroids, n = object_centroids(cloud[[t]], rgb[[t]], latching)
             blue_points.append(n[0, blue])
-            for name, anchor in (("seen", centroids[0, blue]), ("latched", latched)):
+            for name, anchor in (("seen", centroids[0, blue]), ("latched", latched[t, blue])):
                 blue_errors[name].append(1000 * (anchor - p["blue"][t])[:2])
     for name, e in errors.items():
         at_release[f"{name}_spread_mm"] = np.linalg.norm(np.asarray(e) - np.mean(e, axis=0), axis=1)
