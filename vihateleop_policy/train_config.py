@@ -75,6 +75,10 @@ class TrainConfig:
 
 OPTIMISER_KEYS = {f.name for f in fields(ViTacDiffusionConfig) if f.name.startswith(("optimizer_", "scheduler_"))}
 """The policy config's optimiser presets (read by LeRobot's tools): set from `TrainConfig`, never on their own."""
+TUPLE_KEYS = {f.name for f in fields(ViTacDiffusionConfig) if str(f.type).startswith("tuple")}
+"""Policy settings declared as tuples; YAML gives lists, and the others stay lists (saving a config
+with a tuple where a list is declared fails in draccus when the tuple's length equals the union's
+arity: two anchor colours under `list[list[float]] | None`)."""
 POLICY_KEYS = {f.name for f in fields(ViTacDiffusionConfig)} - OPTIMISER_KEYS - {
     "input_features", "output_features", "device", "modality", "push_to_hub", "repo_id", "pretrained_path",
 }  # fmt: skip
@@ -107,7 +111,7 @@ def load_run_config(path: str | Path | None) -> tuple[dict[str, Any], dict[str, 
         if bad:
             raise TrainingError(f"{path}: unknown {section} keys {bad}; allowed: {sorted(allowed)}")
     for key, value in list(policy.items()):
-        if isinstance(value, list):
+        if isinstance(value, list) and key in TUPLE_KEYS:
             policy[key] = tuple(value)
     if "betas" in train:
         train["betas"] = tuple(train["betas"])

@@ -222,6 +222,22 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")
 
 
+def test_a_config_files_settings_save_and_load_back_with_two_anchor_objects(tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from vihateleop_policy.configuration_vitac import ViTacDiffusionConfig
+
+    path = tmp_path / "two_objects.yaml"  # PegInHole's tube and block: as many colours as `list | None` has arms
+    path.write_text("policy:\n  action_space: flange\n  flange_state_arm_joints: false\n  n_obs_steps: 1\n  point_colour: true\n"
+                    "  scene_context: true\n  object_anchor_colours: [[0.95, 0.45, 0.1], [0.55, 0.55, 0.6]]\n"
+                    "  object_anchor_place_on: [1, -1]\n  down_dims: [8, 16]\n")  # fmt: skip
+    policy, _ = load_run_config(path)
+    ViTacDiffusionConfig(**policy)._save_pretrained(tmp_path)  # what every checkpoint does
+    loaded = PreTrainedConfig.from_pretrained(tmp_path)
+    assert loaded.object_anchor_colours == [[0.95, 0.45, 0.1], [0.55, 0.55, 0.6]]
+    assert loaded.object_anchor_place_on == [1, -1] and tuple(loaded.down_dims) == (8, 16)
+
+
 @pytest.mark.slow
 def test_data_parallel_training_through_torchrun(tiny_dataset, tmp_path):
     """Two gloo processes on the CPU: the same code path as several GPUs with NCCL."""
