@@ -38,9 +38,11 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
+import draccus
 import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
+from lerobot.configs.policies import PreTrainedConfig
 
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_policy.action_space import FlangeKinematics
@@ -206,6 +208,10 @@ class Trainer:
             )  # fmt: skip
         except (TypeError, ValueError) as exc:
             raise TrainingError(f"bad policy settings: {exc}") from exc
+        try:  # what every checkpoint writes (PreTrainedConfig._save_pretrained): fail now, not at the first checkpoint
+            draccus.encode(self.policy_cfg, PreTrainedConfig)
+        except Exception as exc:
+            raise TrainingError(f"the policy settings cannot be written to a checkpoint's config.json: {exc}") from exc
         return inputs
 
     def _load_data(self, dataset_root: str | Path, meta, inputs: dict) -> None:

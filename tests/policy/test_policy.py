@@ -220,6 +220,9 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tiny_dataset, tmp_path / "g", "vision", TINY_POLICY | {"point_colour": True}, FAST, "cpu")
     with pytest.raises(TrainingError, match="not a complete local LeRobot dataset"):
         Trainer(tmp_path / "nowhere", tmp_path / "e", "vision", TINY_POLICY, FAST, "cpu")
+    unsaveable = TINY_POLICY | {"down_dims": np.array(TINY_POLICY["down_dims"])}  # refused before any step, not at the first checkpoint
+    with pytest.raises(TrainingError, match="cannot be written to a checkpoint"):
+        Trainer(tiny_dataset, tmp_path / "h", "vision", unsaveable, FAST, "cpu")
 
 
 def test_a_config_files_settings_save_and_load_back_with_two_anchor_objects(tmp_path):
