@@ -34,15 +34,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 TUBE, BLOCK = 0, 1
-TUBE_HALF_LENGTH_M = 0.045  # vihateleop_envs/tasks/peg_in_hole.py
 
 
 def analyse(dataset: Path, config: Path, episodes: int) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from vihateleop_envs.tasks.peg_in_hole import TUBE_HALF_LENGTH_M
     from vihateleop_policy.action_space import FlangeKinematics
     from vihateleop_policy.anchors import choose_anchors, latched_column, object_centroids, pinch_reference
     from vihateleop_policy.configuration_vitac import ViTacDiffusionConfig
+    from vihateleop_policy.probe import privileged_layout
     from vihateleop_policy.train_config import load_run_config
 
     policy = {k: v for k, v in load_run_config(config)[0].items() if k.startswith("object_anchor_")}
@@ -52,13 +53,14 @@ def analyse(dataset: Path, config: Path, episodes: int) -> dict:
     columns = ["observation.environment_state", "observation.state", "observation.point_cloud", "observation.point_cloud_rgb", "episode_index"]
     table = LeRobotDataset(f"local/{dataset.name}", root=dataset).hf_dataset.with_format("numpy", columns=columns)
     episode, kinematics = np.asarray(table["episode_index"]), FlangeKinematics()
+    tube_at, target_at = privileged_layout("PegInHole", "tube")
     anchors: dict[str, Counter] = {"hover": Counter(), "insertion": Counter()}
     to_pinch, errors = [], []
     for e in np.unique(episode)[:episodes]:
         rows = table[np.flatnonzero(episode == e)]
         truth = np.asarray(rows["observation.environment_state"])
         cloud, rgb = np.asarray(rows["observation.point_cloud"]), np.asarray(rows["observation.point_cloud_rgb"])
-        tube, target, rim = truth[:, 3:6], truth[:, 10:12], truth[0, 12]  # pinch (3), tube pose (7), hole xy, rim z
+        tube, target, rim = truth[:, tube_at], truth[:, target_at], truth[0, target_at.stop]  # the rim's height follows the hole
         block_centre = (tube[0, :2] + target[0]) / 2  # the tube starts in the other hole
         flange = kinematics.state(np.asarray(rows["observation.state"], dtype=float), arm_joints=False)
         seen = object_centroids(cloud, rgb, rule)[0]
