@@ -20,6 +20,12 @@ and 90th percentiles over touchdowns (of each event's largest finger change), fo
 control, and the fraction of touchdowns in which some finger's duty changes by more than
 `--weber` (0.2: the order of the discrimination threshold for vibration amplitude, an assumed
 figure), i.e. could be felt at all.
+
+`--transient-share S` (with `--transient-tau-s`, `--transient-rise`, `--transient-floor-mm`)
+replays the recorded pad maps through a haptic mapping that also renders contact events
+(`vihateleop_envs.teleop.haptics`) and reports its duties instead of the recorded ones: what an
+operator would have felt with it, on the same demonstrations. With `--transient-share 0` the
+replay reproduces the recorded duties.
 """
 
 from __future__ import annotations
@@ -27,13 +33,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from vihateleop_envs.demos.format import CorruptEpisodeError, list_episodes, read_episode, read_meta
+from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.files import write_text_atomic
 from vihateleop_envs.tasks import cube_stack
+from vihateleop_envs.teleop.haptics import HapticsConfig, duties_for
 from vihateleop_policy.probe import privileged_layout
 
 CUBE_M = 2 * cube_stack.CUBE_HALF_M
@@ -93,6 +102,19 @@ def event_changes(episode: dict[str, np.ndarray], t: int, dt_s: float, before_s:
     return {"duty": relative(duty), "deformation": relative(deformation), "centroid_mm": float(shift.max())}
 
 
+def replayed_duties(episode: dict[str, np.ndarray], meta: dict, a: argparse.Namespace) -> np.ndarray:
+    """The right hand's duties (T, 1, 3) under the `--transient-*` mapping. A frame records the
+    observation before its step and the duties computed after it, from the next frame's maps."""
+    recorded = meta.get("source_config", {}).get("session", {}).get("haptics")
+    if recorded is None:
+        raise ValueError("the episodes do not record their haptic mapping (source_config.session.haptics); cannot replay it")
+    config = replace(HapticsConfig(**recorded), transient_share=a.transient_share, transient_tau_s=a.transient_tau_s,
+                     transient_rise=a.transient_rise, transient_floor_mm=a.transient_floor_mm)  # fmt: skip
+    maps = episode["observation.tactile"][:, :3].astype(np.float64)
+    duties = duties_for(maps[1:], config)
+    return np.concatenate([duties, duties[-1:]])[:, None, :]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("raw", type=Path, help="raw CubeStack demonstrations (vihateleop-collect --out)")
@@ -101,6 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--after-s", type=float, default=0.2)
     p.add_argument("--control-s", type=float, default=1.0)
     p.add_argument("--weber", type=float, default=0.2)
+    p.add_argument("--transient-share", type=float, help="replay the pad maps with this share of the duty for contact events")
+    p.add_argument("--transient-tau-s", type=float, default=HapticsConfig.transient_tau_s)
+    p.add_argument("--transient-rise", type=float, default=HapticsConfig.transient_rise)
+    p.add_argument("--transient-floor-mm", type=float, default=HapticsConfig.transient_floor_mm)
     p.add_argument("--json", type=Path, help="also write the per-event changes and the summary here")
     a = p.parse_args(argv)
     files = list_episodes(a.raw)
@@ -109,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return report(files, a)
-    except (CorruptEpisodeError, ValueError) as exc:
+    except (CorruptEpisodeError, ValueError, ConfigError) as exc:
         print(f"touchdown_cues: {exc}", file=sys.stderr)
         return 2
 
@@ -126,6 +152,8 @@ def report(files: list[Path], a: argparse.Namespace) -> int:
         missing = [k for k in ("observation.privileged_state", "haptics.duty") if k not in episode]
         if missing:
             raise ValueError(f"{f} was recorded without {missing} (operator demonstrations record both)")
+        if a.transient_share is not None:
+            episode["haptics.duty"] = replayed_duties(episode, meta, a)
         for t, carried in touchdowns(episode["observation.privileged_state"], 1e-3 * a.gap_mm):
             dt_s = meta["control_dt_s"]
             change = event_changes(episode, t, dt_s, a.before_s, a.after_s)
@@ -135,7 +163,9 @@ def report(files: list[Path], a: argparse.Namespace) -> int:
     if not events:
         print("touchdown_cues: no touchdown while gripping found", file=sys.stderr)
         return 2
-    summary = {"touchdowns": len(events), "episodes": len({e["episode"] for e in events}), "weber": a.weber,
+    rendering = "recorded" if a.transient_share is None else {
+        k: getattr(a, k) for k in ("transient_share", "transient_tau_s", "transient_rise", "transient_floor_mm")}
+    summary = {"touchdowns": len(events), "episodes": len({e["episode"] for e in events}), "weber": a.weber, "duties": rendering,
                "felt_fraction": float(np.mean([e["duty"] > a.weber for e in events])),
                "control_felt_fraction": float(np.mean([e["control"]["duty"] > a.weber for e in events]))}  # fmt: skip
     print(f"{summary['touchdowns']} touchdowns in {summary['episodes']} successful episodes ({a.raw}); median [p90]")

@@ -265,3 +265,37 @@ def test_with_no_approach_offset_the_operator_hovers_over_the_grasp_point(tmp_pa
         collect("CubeStack", 1, tmp_path / "far", source="operator", progress=False, approach_offset_m=0.05)
     with pytest.raises(ConfigError, match="settings of the operator source"):
         collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, approach_offset_m=0.0)
+
+
+@pytest.mark.slow
+def test_with_haptic_events_the_operator_sets_the_cube_down_by_feel(tmp_path, capped):
+    capped["steps"] = 300  # 15 s: blue carried over red, lowered and let go
+    from vihateleop_envs.tasks.cube_stack import CUBE_HALF_M
+
+    def touchdown_s(episode) -> float:
+        """When blue first comes within 2 mm of resting on red after being lifted, s."""
+        state = episode.arrays["observation.privileged_state"]
+        gap = state[:, 12] - state[:, 5] - 2 * CUBE_HALF_M
+        lifted = np.flatnonzero(gap > 2 * CUBE_HALF_M)[0]
+        return float(np.flatnonzero((np.arange(len(gap)) > lifted) & (gap < 0.002))[0] * episode.meta["control_dt_s"])
+
+    felt = collect("CubeStack", 1, tmp_path / "on", seed=0, source="operator", progress=False, haptic_events=0.3)
+    blind = collect("CubeStack", 1, tmp_path / "off", seed=0, source="operator", haptics=False, progress=False, haptic_events=0.3)
+    assert felt["haptic_events"] == blind["haptic_events"] == 0.3
+    on, off = read_episode(episode_path(tmp_path / "on", 0)), read_episode(episode_path(tmp_path / "off", 0))
+    for episode in (on, off):
+        assert episode.meta["source_config"]["session"]["haptics"]["transient_share"] == 0.3
+        assert episode.meta["progress"]["stacked"] >= 1.0  # blue set on red either way
+    # haptics on: the release waits for the landing, felt within the haptic delay and the comparison window
+    [landing] = [e for e in on.meta["operator_events"] if e["event"] == "landing_felt"]
+    assert 0.0 <= landing["t_s"] - touchdown_s(on) <= 0.35
+    assert landing["above_seen_rest_mm"] < 15.0
+    # haptics off: the duties are computed and recorded, nobody feels them; the cube goes down by sight
+    assert not [e for e in off.meta["operator_events"] if "landing" in e["event"]]
+    assert off.arrays["haptics.duty"].max() > 0
+    with pytest.raises(ConfigError, match="haptic-events must lie in"):
+        collect("CubeStack", 1, tmp_path / "loud", source="operator", progress=False, haptic_events=0.8)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, haptic_events=0.3)
+    with pytest.raises(ConfigError, match="haptic_events"):
+        collect("CubeStack", 1, tmp_path / "on", seed=0, source="operator", progress=False)

@@ -44,6 +44,24 @@ def test_touchdowns_show_in_the_pad_map_not_in_the_vibration(stacked, tmp_path):
     assert "touchdown" in done.stdout and "control" in done.stdout
 
 
+def test_replayed_with_contact_events_the_touchdowns_can_be_felt(stacked, tmp_path):
+    reports = {}
+    for share in (None, "0", "0.3"):
+        out = tmp_path / f"{share}.json"
+        done = run(stacked, "--json", out, *(() if share is None else ("--transient-share", share)))
+        assert done.returncode == 0, done.stderr
+        reports[share] = json.loads(out.read_text())
+    recorded, replayed, events = (reports[k]["events"] for k in (None, "0", "0.3"))
+    assert reports["0.3"]["summary"]["duties"]["transient_share"] == 0.3 and reports[None]["summary"]["duties"] == "recorded"
+    # the paper's mapping replayed from the recorded pad maps is the recorded vibration
+    for a, b in zip(recorded, replayed):
+        assert b["duty"] == pytest.approx(a["duty"], abs=1e-6) and b["control"]["duty"] == pytest.approx(a["control"]["duty"], abs=1e-6)
+    # with events rendered, each landing changes some finger's duty beyond the 20% the operator can tell apart
+    for event in events:
+        assert event["duty"] > 0.2 and event["duty"] > 2 * event["control"]["duty"]
+    assert reports["0.3"]["summary"]["felt_fraction"] == 1.0
+
+
 def test_bad_input_is_named(stacked, tmp_path):
     done = run(tmp_path)
     assert done.returncode == 2 and "no episode_*.npz" in done.stderr

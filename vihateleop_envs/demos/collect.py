@@ -2,7 +2,7 @@
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
-        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -23,7 +23,11 @@ and correct (uniform in +-D per axis, `OperatorConfig.approach_offset_m`; defaul
 their seeing and moving errors are left to correct. `--place-height-spread-mm H` has them come in
 over each place target up to H mm higher than the task's carry height (uniform per place,
 `OperatorConfig.place_height_spread_m`): demonstrations that come down onto the target from a
-range of heights.
+range of heights. `--haptic-events S` gives a share S of each vibration motor's duty to contact
+events (`teleop/haptics.py`): a firm grip holds the paper's pressure mapping at full duty, so a
+cube landing on the one below changes the pad map but not the vibration; with events rendered
+the landing can be felt, and the operators (haptics on) lower a cube until they feel it land
+instead of to where it looks resting: demonstrations whose release depends on contact.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -149,7 +153,8 @@ def _record_on_ray(args: list[tuple], out: Path, workers: int, address: str | No
 def _collection_config(task: str, episodes: int, source: str, seed: int, workers: int, videos: int, haptics: bool | None,
                        parallel: str | None, backend: str, address: str | None,
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
-                       approach_offset_m: float | None = None, place_height_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
+                       approach_offset_m: float | None = None, place_height_spread_m: float = 0.0,
+                       haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -181,10 +186,14 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             raise ConfigError(f"--place-height-spread-mm must lie in [0, 100], got {place_height_spread_m * 1e3:g}")
         if place_height_spread_m > 0:  # absent at 0
             config["place_height_spread_m"] = float(place_height_spread_m)
+        if not (math.isfinite(haptic_events) and 0 <= haptic_events <= 0.5):
+            raise ConfigError(f"--haptic-events must lie in [0, 0.5] (a share of the motor's duty), got {haptic_events:g}")
+        if haptic_events > 0:  # absent at 0
+            config["haptic_events"] = float(haptic_events)
     elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
-          or place_height_spread_m):
-        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset and place height spread are settings of "
-                          "the operator source (--source operator)")  # fmt: skip
+          or place_height_spread_m or haptic_events):
+        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread and haptic events "
+                          "are settings of the operator source (--source operator)")  # fmt: skip
     return config
 
 
@@ -192,16 +201,17 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
             address: str | None = None, perturbation: PerturbationConfig | None = None,
             grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
-            place_height_spread_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
+            place_height_spread_m: float = 0.0, haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
     (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
-    `approach_offset_m` (default None, the `OperatorConfig` default) and `place_height_spread_m`
-    (default 0) are operator settings.
+    `approach_offset_m` (default None, the `OperatorConfig` default), `place_height_spread_m`
+    (default 0) and `haptic_events` (default 0: the paper's haptic mapping; else the share of
+    the duty given to contact events, `HapticsConfig.transient_share`) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
-                                grasp_spread_m, approach_offset_m, place_height_spread_m)  # fmt: skip
+                                grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -235,9 +245,12 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", approach offset {1000 * config['approach_offset_m']:g} mm"
     if "place_height_spread_m" in config:
         label += f", place height spread {1000 * config['place_height_spread_m']:g} mm"
+    if "haptic_events" in config:
+        label += f", haptic events {config['haptic_events']:g}"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
-    extra = (haptics, parallel, perturbation if "perturbation" in config else None, overrides) if source == "operator" else ()
+    extra = ((haptics, parallel, perturbation if "perturbation" in config else None, overrides, config.get("haptic_events", 0.0))
+             if source == "operator" else ())  # fmt: skip
     args = [(task, source, i, seed + i, str(out), i < videos, *extra) for i in todo]
     with contextlib.ExitStack() as stack:
         if backend == "ray":
@@ -255,7 +268,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     bar.close()
     ordered = [rows[i] for i in range(episodes)]
     summary = {"task": task, "source": source, "seed": seed,
-               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", *OPERATOR_OVERRIDES)},
+               **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", "haptic_events", *OPERATOR_OVERRIDES)},
                **summarise(ordered),
                "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
                "episodes_detail": ordered}  # fmt: skip
@@ -287,6 +300,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--place-height-spread-mm", type=float, default=0.0,
                         help="operator: come in over each place target up to this much higher than the task's carry height "
                              "(uniform per place; default 0)")  # fmt: skip
+    parser.add_argument("--haptic-events", type=float, default=0.0,
+                        help="operator: give this share of each vibration motor's duty to contact events (rises of the pad's "
+                             "deformation), so that a landing through a held object can be felt; operators who feel them set "
+                             "cubes down by touch (default 0: the paper's pressure mapping)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -302,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
                           haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address,
                           perturbation=perturbation, grasp_spread_m=args.grasp_spread_mm / 1000,
                           approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
-                          place_height_spread_m=args.place_height_spread_mm / 1000)  # fmt: skip
+                          place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

@@ -44,15 +44,17 @@ def worker_env(task: str, render: bool):
 
 def record_episode(task: str, source: str, index: int, seed: int, out: str, video: bool, haptics: bool = True,
                    parallel: str = "on", perturbation: PerturbationConfig | None = None,
-                   operator_overrides: dict[str, float] | None = None) -> dict[str, Any]:  # fmt: skip
+                   operator_overrides: dict[str, float] | None = None, haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record episode `index` with `seed` into `out`; returns its summary row. Runs in a worker.
-    `haptics`, `parallel`, `perturbation` and `operator_overrides` (`OperatorConfig` fields that
-    differ from its defaults) apply to the operator source only."""
+    `haptics`, `parallel`, `perturbation`, `operator_overrides` (`OperatorConfig` fields that
+    differ from its defaults) and `haptic_events` (`operators.session_config`) apply to the
+    operator source only."""
     if source == "operator":
         from vihateleop_envs.demos.operators import OperatorConfig
 
         config = OperatorConfig(**operator_overrides) if operator_overrides else None
-        return run_operator_episode(task, index, seed, out, video, haptics, parallel, config=config, perturbation=perturbation)
+        return run_operator_episode(task, index, seed, out, video, haptics, parallel, config=config, perturbation=perturbation,
+                                    haptic_events=haptic_events)  # fmt: skip
     import vihateleop_envs
     from vihateleop_envs.demos.experts import make_expert
     from vihateleop_envs.demos.recorder import EpisodeRecorder
@@ -102,20 +104,20 @@ def check_parallel(parallel: str) -> bool | None:
     return {"on": True, "off": False, "task": None}[parallel]
 
 
-def _session(task: str, render: bool, haptics: bool, parallel: str):
+def _session(task: str, render: bool, haptics: bool, parallel: str, haptic_events: float = 0.0):
     """This worker's teleop session (and feedback channel) for a task and condition."""
     from vihateleop_envs.demos.operators import HapticFeedback, session_config
     from vihateleop_envs.teleop.inputs import ReplayInput
     from vihateleop_envs.teleop.frames import Pose
     from vihateleop_envs.teleop.session import TeleopSession
 
-    key = (task, render, haptics, parallel)
+    key = (task, render, haptics, parallel, haptic_events)
     if key not in _worker_sessions:
         env = worker_env(task, render)
         sides = [robot.side for robot in env.robots]
         feedback = HapticFeedback(sides) if haptics else None
         idle = ReplayInput.from_keypoints(np.zeros((1, 21, 3)), wrist=Pose.identity())  # replaced per episode
-        session = TeleopSession(env, idle, session_config(check_parallel(parallel)),
+        session = TeleopSession(env, idle, session_config(check_parallel(parallel), haptic_events),
                                 sinks=feedback.sinks() if feedback is not None else None)  # fmt: skip
         _worker_sessions[key] = (session, feedback)
     return _worker_sessions[key]
@@ -123,11 +125,12 @@ def _session(task: str, render: bool, haptics: bool, parallel: str):
 
 def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool, haptics: bool, parallel: str,
                          config: OperatorConfig | None = None, episode_file: str | None = None,
-                         perturbation: PerturbationConfig | None = None) -> dict[str, Any]:  # fmt: skip
+                         perturbation: PerturbationConfig | None = None, haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """One synthetic-operator episode through the teleop stack (module docstring), by an operator
     with `config` (default `OperatorConfig()`), written to `episode_file` (default
     `<out>/episode_<index>.npz`); with `perturbation`, the robot executes the commanded arm
-    targets plus its noise (`demos/perturbation.py`), seeded by `seed`."""
+    targets plus its noise (`demos/perturbation.py`), seeded by `seed`; with `haptic_events` > 0
+    the haptic mapping renders contact events with that share of the duty."""
     from dataclasses import asdict
 
     import vihateleop_envs
@@ -137,7 +140,7 @@ def run_operator_episode(task: str, index: int, seed: int, out: str, video: bool
     from vihateleop_envs.demos.teleop_recording import TeleopRecorder
 
     env = worker_env(task, video)
-    session, feedback = _session(task, video, haptics, parallel)
+    session, feedback = _session(task, video, haptics, parallel, haptic_events)
     operator = make_operator(task, env, seed, session_config=session.config, config=config, feedback=feedback)
     session.source = operator
     session.recorder = None

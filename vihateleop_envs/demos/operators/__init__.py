@@ -36,6 +36,8 @@ completion times per task with and without haptics, 50 paired seeds each.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.teleop.arm import ArmMappingConfig, WorkspaceBox
 from vihateleop_envs.teleop.session import SessionConfig
@@ -58,9 +60,12 @@ opposition (thumb pad normal . finger pad normal about -0.8 instead of -1 for th
 and container pinches), so only thumb and index touch and the object is pushed out."""
 
 
-def session_config(parallel: bool | None = True) -> SessionConfig:
-    """`OPERATOR_SESSION` with another parallelism setting (None: the task's `retarget_parallelism`)."""
-    return SessionConfig(arm=OPERATOR_SESSION.arm, parallel=parallel)
+def session_config(parallel: bool | None = True, haptic_events: float = 0.0) -> SessionConfig:
+    """`OPERATOR_SESSION` with another parallelism setting (None: the task's `retarget_parallelism`)
+    and, with `haptic_events` > 0, a haptic mapping that gives that share of the duty to contact
+    events (`HapticsConfig.transient_share`)."""
+    return SessionConfig(arm=OPERATOR_SESSION.arm, parallel=parallel,
+                         haptics=replace(OPERATOR_SESSION.haptics, transient_share=float(haptic_events)))  # fmt: skip
 
 
 def make_operator(task: str, env, seed: int, *, session_config: SessionConfig | None = None, config: OperatorConfig | None = None,

@@ -23,7 +23,11 @@ marked as a choice:
 - perception of where things are: a fixed 0.6 mm bias per object and episode, 0.25 mm per look;
   of how wide they are: 4 % (a Weber fraction for visual size), at least 0.5 mm (what a screen
   view resolves of a thin object);
-- a felt contact is a duty above 25 / 255 (10 %) on the thumb and on a pinching finger;
+- a felt contact is a duty above 25 / 255 (10 %) on the thumb and on a pinching finger; a felt
+  change while holding (a landing, where the haptic mapping renders contact events) is a rise of
+  30 % on some finger, its duty over the last 0.2 s against 0.5-0.2 s before (above the 20 %
+  order of the discrimination threshold for vibration amplitude: a grip's duty fluctuates), which
+  the operator attends to from 15 mm above where it sees the object resting (a choice);
 - a seen contact is a fingertip gap that looks 1 mm or less on the thumb and on a pinching
   finger; each finger's gap to an object is misjudged by a fixed 1.5 mm (standard deviation,
   per episode: depth on a screen) plus 0.5 mm per look.
@@ -62,7 +66,11 @@ class OperatorConfig:
     Placing: place_height_spread_m (how much higher than the task's carry height over a place
     target the operator comes in: a uniform draw in [0, place_height_spread_m] per place; 0, the
     default, no draw; a choice, for demonstrations that come down onto the target from a range of
-    heights).
+    heights). With haptics on and a mapping that renders contact events
+    (`HapticsConfig.transient_share` > 0) the operator lowers a placed object until it feels it
+    land, down to landing_search_m below where it looks resting (a felt rise of landing_rise of
+    the duty, attended to from landing_attend_m above; module docstring), then lets go; otherwise
+    it lowers by sight to 3 mm below resting.
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -113,6 +121,9 @@ class OperatorConfig:
     grasp_attempts: int = 2
     grasp_spread_m: float = 0.0
     place_height_spread_m: float = 0.0
+    landing_search_m: float = 0.01
+    landing_attend_m: float = 0.015
+    landing_rise: float = 0.3
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

@@ -46,6 +46,36 @@ class GraspSkills:
         used = [1 + ("if", "mf").index(f) for f in self.hands[side].shape.spec.fingers]
         return bool(duty[0] >= self.config.contact_duty and duty[used].max() >= self.config.contact_duty)
 
+    def feels_events(self) -> bool:
+        """Whether this operator can feel contact made through a held object: haptics on, and a
+        mapping that renders contact events (`HapticsConfig.transient_share` > 0)."""
+        return self.feedback is not None and self.session_config.haptics.transient_share > 0
+
+    def felt_change(self, side: str) -> np.ndarray:
+        """Each finger's felt duty over the last 0.2 s relative to 0.5-0.2 s before (duties below
+        `contact_duty` count as `contact_duty`): how a person compares vibration amplitudes,
+        integrated over a fraction of a second, not step by step."""
+        def mean(first_s: float, last_s: float) -> np.ndarray:
+            steps = range(int(round(first_s / self.dt_s)), int(round(last_s / self.dt_s)))
+            return np.mean([self.feedback.felt(side, self.haptic_delay_steps + k) for k in steps], axis=0)
+
+        return mean(0.0, 0.2) / np.maximum(mean(0.2, 0.5), self.config.contact_duty) - 1.0
+
+    def lower_until_felt(self, side: str, centre_m, max_speed_m_s: float) -> Steps:
+        """Lower the hand towards `landing_search_m` below `centre_m` (where the held object looks
+        resting), stopping where a landing is felt: within `landing_attend_m` above it, some
+        finger's `felt_change` above `landing_rise`."""
+        c = self.config
+        rest = np.asarray(centre_m, float)
+        hand = self.hands[side]
+        for _ in self.move(side, centre=rest - [0.0, 0.0, c.landing_search_m], precision_m=0.003, max_speed_m_s=max_speed_m_s):
+            height = float(hand.centre_m[2] - rest[2])
+            if height < c.landing_attend_m and np.any(self.felt_change(side) > c.landing_rise):
+                self.log("landing_felt", side=side, above_seen_rest_mm=height * 1e3)
+                return
+            yield
+        self.log("no_landing_felt", side=side)
+
     def sees_contact(self, side: str, obj: str) -> bool:
         """Contact seen: the thumb's and a pinching finger's gaps to `obj` look closed."""
         gaps = self.view.gaps(side, obj)
@@ -183,9 +213,11 @@ class GraspSkills:
         return seen - self.hands[side].centre_m
 
     def place(self, side: str, obj: str, target_m, *, above_m: float = 0.06, descend_speed_m_s: float | None = None,
-              retreat_m: float = 0.1, release: bool = True) -> Steps:  # fmt: skip
+              retreat_m: float = 0.1, release: bool = True, rest_m=None) -> Steps:  # fmt: skip
         """Carry the held object `above_m` over `target_m` (plus the config's
-        `place_height_spread_m` draw), look and correct, lower it there, let go and retreat upwards."""
+        `place_height_spread_m` draw), look and correct, lower it there, let go and retreat upwards.
+        `rest_m` is where the object's centre rests on what it is set on; an operator who
+        `feels_events` lowers it until the landing is felt (`lower_until_felt`) instead of to `target_m`."""
         c = self.config
         hand = self.hands[side]
         self.log("place", side=side, obj=obj)
@@ -206,7 +238,10 @@ class GraspSkills:
                                  max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
             yield from self.wait(c.visual_delay_s)
         offset = self.carried_offset(side, obj)
-        yield from self.move(side, centre=target - offset, precision_m=0.003, max_speed_m_s=descend_speed_m_s or c.fine_speed_m_s)
+        if rest_m is not None and self.feels_events():
+            yield from self.lower_until_felt(side, np.asarray(rest_m, float) - offset, descend_speed_m_s or c.fine_speed_m_s)
+        else:
+            yield from self.move(side, centre=target - offset, precision_m=0.003, max_speed_m_s=descend_speed_m_s or c.fine_speed_m_s)
         if release:
             yield from self.open_to(side, hand.shape.spec.release_m)
             yield from self.move(side, centre=hand.centre_m + [0.0, 0.0, retreat_m], max_speed_m_s=c.carry_speed_m_s)

@@ -92,7 +92,8 @@ class PegInHoleOperator(SyntheticOperator):
 
 class CubeStackOperator(SyntheticOperator):
     """Blue onto red, then yellow onto blue: pinch each cube across the face pair nearest to the
-    operator's left-right axis, lift, carry over the cube below, lower, let go; then home."""
+    operator's left-right axis, lift, carry over the cube below, lower (until it feels the cube
+    land, where the haptic mapping renders contact events), let go; then home."""
 
     task = "CubeStack"
     watched = tuple(f"{name}_cube" for name in cube_stack.CUBES)
@@ -107,7 +108,7 @@ class CubeStackOperator(SyntheticOperator):
                 return
             base, _ = self.view.pose(f"{below}_cube")
             yield from self.place("right", f"{cube}_cube", base + [0.0, 0.0, width - 0.003], above_m=0.06,
-                                  descend_speed_m_s=0.05, retreat_m=0.1)  # fmt: skip
+                                  descend_speed_m_s=0.05, retreat_m=0.1, rest_m=base + [0.0, 0.0, width])  # fmt: skip
             yield from self.dwell()
         yield from self.go_home("right")
         yield from self.wait(3.0)
