@@ -25,7 +25,9 @@ figure), i.e. could be felt at all.
 replays the recorded pad maps through a haptic mapping that also renders contact events
 (`vihateleop_envs.teleop.haptics`) and reports its duties instead of the recorded ones: what an
 operator would have felt with it, on the same demonstrations. With `--transient-share 0` the
-replay reproduces the recorded duties.
+replay reproduces the recorded duties. Where the operator set cubes down by feel (collected with
+`vihateleop-collect --haptic-events`), it also reports how long after each touchdown the
+operator felt the landing (`felt_after_s`).
 """
 
 from __future__ import annotations
@@ -102,6 +104,18 @@ def event_changes(episode: dict[str, np.ndarray], t: int, dt_s: float, before_s:
     return {"duty": relative(duty), "deformation": relative(deformation), "centroid_mm": float(shift.max())}
 
 
+def landings_felt_s(operator_events: list[dict]) -> dict[str, float]:
+    """When the operator felt each carried cube land (`landing_felt`, logged by operators who feel
+    contact events), by cube colour."""
+    felt, placing = {}, None
+    for event in operator_events:
+        if event["event"] == "place":
+            placing = event["obj"].removesuffix("_cube")
+        elif event["event"] == "landing_felt" and placing is not None:
+            felt.setdefault(placing, event["t_s"])
+    return felt
+
+
 def replayed_duties(episode: dict[str, np.ndarray], meta: dict, a: argparse.Namespace) -> np.ndarray:
     """The right hand's duties (T, 1, 3) under the `--transient-*` mapping. A frame records the
     observation before its step and the duties computed after it, from the next frame's maps."""
@@ -154,12 +168,15 @@ def report(files: list[Path], a: argparse.Namespace) -> int:
             raise ValueError(f"{f} was recorded without {missing} (operator demonstrations record both)")
         if a.transient_share is not None:
             episode["haptics.duty"] = replayed_duties(episode, meta, a)
+        felt = landings_felt_s(meta.get("operator_events", []))
         for t, carried in touchdowns(episode["observation.privileged_state"], 1e-3 * a.gap_mm):
             dt_s = meta["control_dt_s"]
             change = event_changes(episode, t, dt_s, a.before_s, a.after_s)
             control = event_changes(episode, t - int(round(a.control_s / dt_s)), dt_s, a.before_s, a.after_s)
             if change is not None and control is not None:
-                events.append({"episode": f.name, "frame": t, "cube": carried, **change, "control": control})
+                felt_after_s = round(felt[carried] - t * dt_s, 3) if carried in felt else None
+                events.append({"episode": f.name, "frame": t, "cube": carried, **change, "control": control,
+                               "felt_after_s": felt_after_s})  # fmt: skip
     if not events:
         print("touchdown_cues: no touchdown while gripping found", file=sys.stderr)
         return 2
@@ -178,6 +195,12 @@ def report(files: list[Path], a: argparse.Namespace) -> int:
         print(f"  {label:35s}  {np.median(x):6.2f} [{np.percentile(x, 90):5.2f}]    {np.median(c):6.2f} [{np.percentile(c, 90):5.2f}]")
     print(f"  duty change above {a.weber:.2f} (could be felt): {summary['felt_fraction']:.1%} of touchdowns, "
           f"{summary['control_felt_fraction']:.1%} of controls")
+    lags = np.array([e["felt_after_s"] for e in events if e["felt_after_s"] is not None])
+    if len(lags):
+        summary["felt_after_s"] = {"landings_felt": len(lags), "median": float(np.median(lags)),
+                                   "p10": float(np.percentile(lags, 10)), "p90": float(np.percentile(lags, 90))}  # fmt: skip
+        print(f"  the operator felt {len(lags)} of the {len(events)} landings, a median {np.median(lags):.2f} s after touchdown "
+              f"(p10-p90 {np.percentile(lags, 10):.2f} to {np.percentile(lags, 90):.2f} s)")
     if a.json:
         write_text_atomic(a.json, json.dumps({"summary": summary, "events": events}, indent=1) + "\n")
     return 0

@@ -60,6 +60,18 @@ def test_replayed_with_contact_events_the_touchdowns_can_be_felt(stacked, tmp_pa
     for event in events:
         assert event["duty"] > 0.2 and event["duty"] > 2 * event["control"]["duty"]
     assert reports["0.3"]["summary"]["felt_fraction"] == 1.0
+    # this operator went down by sight: no landing felt, whatever the replay
+    assert all(e["felt_after_s"] is None for e in events) and "felt_after_s" not in reports["0.3"]["summary"]
+
+
+def test_felt_landings_are_matched_to_the_cube_being_placed():
+    sys.path.insert(0, str(SCRIPT.parent))
+    from touchdown_cues import landings_felt_s
+
+    events = [{"t_s": 7.3, "event": "place", "obj": "blue_cube"}, {"t_s": 11.5, "event": "landing_felt"},
+              {"t_s": 19.2, "event": "place", "obj": "yellow_cube"}, {"t_s": 23.0, "event": "no_landing_felt"}]  # fmt: skip
+    assert landings_felt_s(events) == {"blue": 11.5}
+    assert landings_felt_s([{"t_s": 1.0, "event": "landing_felt"}]) == {}
 
 
 def test_bad_input_is_named(stacked, tmp_path):

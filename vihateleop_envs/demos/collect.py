@@ -75,7 +75,7 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / "collection.json"
     if path.is_file():
         previous = json.loads(path.read_text())
-        changed = {k: (previous.get(k), v) for k, v in config.items() if previous.get(k) != v}
+        changed = {k: (previous.get(k), config.get(k)) for k in {**previous, **config} if previous.get(k) != config.get(k)}
         if changed:
             raise ConfigError(
                 f"{out} was collected with other settings ({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in changed.items())}); "
