@@ -34,3 +34,6 @@ def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     np.save(tmp_path / "kp.npy", np.zeros((3, 21, 3)))
     assert main(["--replay", str(tmp_path / "kp.npy"), "--steps", "1", "--haptics", "usb"]) == 2
+    capsys.readouterr()
+    assert main(["--replay", str(tmp_path / "kp.npy"), "--steps", "1", "--haptic-events", "1.5"]) == 2
+    assert "transient_share must be in [0, 1)" in capsys.readouterr().err

@@ -7,7 +7,8 @@ Input: `--replay FILE` (a `.npz` replay, see `inputs.REPLAY_FORMAT`, or bare key
 (N, 21, 3) played at `--fps` with the wrist held), or `--udp HOST:PORT` (an external tracker
 streaming `inputs.NETWORK_FORMAT`; the default when no replay is given). Headless by default;
 `--viewer` opens MuJoCo's viewer when a display exists. `--haptics` is `null`, `log` or
-`serial:PORT[,PORT_LEFT]` (one ESP32 per hand). Prints a one-line JSON summary at the end.
+`serial:PORT[,PORT_LEFT]` (one ESP32 per hand); `--haptic-events SHARE` also renders contact
+events through a held object (`haptics.py`). Prints a one-line JSON summary at the end.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 import vihateleop_envs
 from vihateleop_envs.errors import ConfigError, ViHaTeleopError
+from vihateleop_envs.teleop.haptics import HapticsConfig
 from vihateleop_envs.teleop.inputs import OperatorInput, ReplayInput, UdpInput
 from vihateleop_envs.teleop.serial_link import HapticSink, make_sink
 from vihateleop_envs.teleop.session import SessionConfig, TeleopSession
@@ -58,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     inputs.add_argument("--udp", metavar="HOST:PORT", default="127.0.0.1:5005", help="tracker stream (default)")
     parser.add_argument("--fps", type=float, default=30.0, help="rate of a keypoint .npy replay")
     parser.add_argument("--haptics", default="null", help="null | log | serial:PORT[,PORT_LEFT]")
+    parser.add_argument("--haptic-events", type=float, default=0.0, metavar="SHARE",
+                        help="give this share of each motor's duty to contact events (teleop/haptics.py; default 0, "
+                             "the paper's pressure mapping)")  # fmt: skip
     parser.add_argument("--parallel", choices=["auto", "on", "off"], default="auto", help="fingertip parallelism term")
     parser.add_argument("--realtime", action="store_true", help="hold the 20 Hz period (live operation)")
     parser.add_argument("--viewer", action="store_true", help="MuJoCo viewer (needs a display)")
@@ -75,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         sides = [robot.side for robot in env.unwrapped.robots]
         source = _source(args, bimanual=len(sides) == 2)
         session = TeleopSession(
-            env, source, SessionConfig(parallel=parallel, realtime=args.realtime),
+            env, source, SessionConfig(parallel=parallel, realtime=args.realtime, haptics=HapticsConfig(transient_share=args.haptic_events)),
             sinks=_sinks(args.haptics, sides), viewer=args.viewer,
         )  # fmt: skip
         summary = session.run(args.steps, seed=args.seed)
