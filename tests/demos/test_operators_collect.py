@@ -289,7 +289,7 @@ def test_with_haptic_events_the_operator_sets_the_cube_down_by_feel(tmp_path, ca
     # haptics on: the release waits for the landing, felt within the haptic delay and the comparison window
     [landing] = [e for e in on.meta["operator_events"] if e["event"] == "landing_felt"]
     assert 0.0 <= landing["t_s"] - touchdown_s(on) <= 0.35
-    assert landing["above_seen_rest_mm"] < 15.0
+    assert landing["above_seen_rest_mm"] < 10.0
     # haptics off: the duties are computed and recorded, nobody feels them; the cube goes down by sight
     assert not [e for e in off.meta["operator_events"] if "landing" in e["event"]]
     assert off.arrays["haptics.duty"].max() > 0

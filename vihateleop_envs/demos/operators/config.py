@@ -25,9 +25,10 @@ marked as a choice:
   view resolves of a thin object);
 - a felt contact is a duty above 25 / 255 (10 %) on the thumb and on a pinching finger; a felt
   change while holding (a landing, where the haptic mapping renders contact events) is a rise of
-  30 % on some finger, its duty over the last 0.2 s against 0.5-0.2 s before (above the 20 %
-  order of the discrimination threshold for vibration amplitude: a grip's duty fluctuates), which
-  the operator attends to from 15 mm above where it sees the object resting (a choice);
+  40 % on some finger, its duty over the last 0.2 s against 0.5-0.2 s before (twice the 20 %
+  order of the discrimination threshold for vibration amplitude: a carried cube's duty
+  fluctuates by up to 25 %, and at 30 % one landing in twenty was felt before it happened), which
+  the operator attends to from 10 mm above where it sees the object resting (a choice);
 - a seen contact is a fingertip gap that looks 1 mm or less on the thumb and on a pinching
   finger; each finger's gap to an object is misjudged by a fixed 1.5 mm (standard deviation,
   per episode: depth on a screen) plus 0.5 mm per look.
@@ -66,11 +67,11 @@ class OperatorConfig:
     Placing: place_height_spread_m (how much higher than the task's carry height over a place
     target the operator comes in: a uniform draw in [0, place_height_spread_m] per place; 0, the
     default, no draw; a choice, for demonstrations that come down onto the target from a range of
-    heights). With haptics on and a mapping that renders contact events
-    (`HapticsConfig.transient_share` > 0) the operator lowers a placed object until it feels it
-    land, down to landing_search_m below where it looks resting (a felt rise of landing_rise of
-    the duty, attended to from landing_attend_m above; module docstring), then lets go; otherwise
-    it lowers by sight to 3 mm below resting.
+    heights). A placed object is lowered to 3 mm below where it looks resting and let go; with
+    haptics on and a mapping that renders contact events (`HapticsConfig.transient_share` > 0)
+    the operator lowers it at most landing_search_m below that and stops where it feels the
+    landing (a felt rise of landing_rise of the duty, attended to from landing_attend_m above;
+    module docstring), pressing 3 mm past where the felt change began before letting go.
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -121,9 +122,9 @@ class OperatorConfig:
     grasp_attempts: int = 2
     grasp_spread_m: float = 0.0
     place_height_spread_m: float = 0.0
-    landing_search_m: float = 0.01
-    landing_attend_m: float = 0.015
-    landing_rise: float = 0.3
+    landing_search_m: float = 0.003
+    landing_attend_m: float = 0.01
+    landing_rise: float = 0.4
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

@@ -9,10 +9,16 @@ once per control step (`Steps`), so a task script composes them with `yield from
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.demos.operators.motion import Steps, min_jerk
+
+
+PLACE_PRESS_M = 0.003
+"""How far past resting a set-down presses the object onto what it is set on (the tasks aim at 3 mm)."""
 
 
 class GraspSkills:
@@ -64,14 +70,24 @@ class GraspSkills:
     def lower_until_felt(self, side: str, centre_m, max_speed_m_s: float) -> Steps:
         """Lower the hand towards `landing_search_m` below `centre_m` (where the held object looks
         resting), stopping where a landing is felt: within `landing_attend_m` above it, some
-        finger's `felt_change` above `landing_rise`."""
+        finger's `felt_change` above `landing_rise`, during the descent or the moment after it. Felt, the hand goes to `PLACE_PRESS_M` below
+        where it was when the felt change began (the haptic delay and the comparison window ago):
+        the light press a sighted set-down aims at, which holds the object while the fingers open,
+        rather than the further press its own delay made."""
         c = self.config
         rest = np.asarray(centre_m, float)
         hand = self.hands[side]
-        for _ in self.move(side, centre=rest - [0.0, 0.0, c.landing_search_m], precision_m=0.003, max_speed_m_s=max_speed_m_s):
+        lag = self.haptic_delay_steps + int(round(0.2 / self.dt_s))
+        path = []
+        descent = self.move(side, centre=rest - [0.0, 0.0, c.landing_search_m], precision_m=0.003, max_speed_m_s=max_speed_m_s)
+        for _ in itertools.chain(descent, self.wait(lag * self.dt_s)):  # still attending while the last of it is felt
+            path.append(hand.centre_m.copy())
             height = float(hand.centre_m[2] - rest[2])
             if height < c.landing_attend_m and np.any(self.felt_change(side) > c.landing_rise):
                 self.log("landing_felt", side=side, above_seen_rest_mm=height * 1e3)
+                pressed = path[max(0, len(path) - 1 - lag)] - [0.0, 0.0, PLACE_PRESS_M]
+                pressed[2] = max(pressed[2], hand.centre_m[2])
+                yield from self.move(side, centre=pressed, duration_s=0.2)
                 return
             yield
         self.log("no_landing_felt", side=side)
