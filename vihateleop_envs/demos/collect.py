@@ -26,8 +26,8 @@ over each place target up to H mm higher than the task's carry height (uniform p
 range of heights. `--haptic-events S` gives a share S of each vibration motor's duty to contact
 events (`teleop/haptics.py`): a firm grip holds the paper's pressure mapping at full duty, so a
 cube landing on the one below changes the pad map but not the vibration; with events rendered
-the landing can be felt, and the operators (haptics on) lower a cube until they feel it land
-instead of to where it looks resting: demonstrations whose release depends on contact.
+the landing can be felt, and the CubeStack operators (haptics on) stop a cube's descent where
+they feel it land: demonstrations whose release depends on contact.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--haptic-events", type=float, default=0.0,
                         help="operator: give this share of each vibration motor's duty to contact events (rises of the pad's "
                              "deformation), so that a landing through a held object can be felt; operators who feel them set "
-                             "cubes down by touch (default 0: the paper's pressure mapping)")  # fmt: skip
+                             "cubes down by feel (default 0: the paper's pressure mapping)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
