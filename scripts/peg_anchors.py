@@ -104,8 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     summary = analyse(args.dataset, args.config, args.episodes)
     print(json.dumps(summary, indent=2))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+        from vihateleop_envs.files import write_text_atomic
+
+        write_text_atomic(args.json, json.dumps(summary, indent=2) + "\n")
     return 0
 
 

@@ -18,7 +18,9 @@ from vihateleop_envs.demos.operators.motion import Steps, min_jerk
 
 
 PLACE_PRESS_M = 0.003
-"""How far past resting a set-down presses the object onto what it is set on (the tasks aim at 3 mm)."""
+"""How far past resting a set-down presses the object onto what it is set on."""
+FELT_NOW_S, FELT_BEFORE_S = 0.2, 0.5
+"""`felt_change` compares the duties felt over the last FELT_NOW_S with those from FELT_BEFORE_S to FELT_NOW_S ago."""
 
 
 class GraspSkills:
@@ -58,26 +60,26 @@ class GraspSkills:
         return self.feedback is not None and self.session_config.haptics.transient_share > 0
 
     def felt_change(self, side: str) -> np.ndarray:
-        """Each finger's felt duty over the last 0.2 s relative to 0.5-0.2 s before (duties below
-        `contact_duty` count as `contact_duty`): how a person compares vibration amplitudes,
-        integrated over a fraction of a second, not step by step."""
+        """Each finger's felt duty over the last `FELT_NOW_S` relative to the `FELT_BEFORE_S` to
+        `FELT_NOW_S` before (duties below `contact_duty` count as `contact_duty`): how a person
+        compares vibration amplitudes, integrated over a fraction of a second, not step by step."""
         def mean(first_s: float, last_s: float) -> np.ndarray:
             steps = range(int(round(first_s / self.dt_s)), int(round(last_s / self.dt_s)))
             return np.mean([self.feedback.felt(side, self.haptic_delay_steps + k) for k in steps], axis=0)
 
-        return mean(0.0, 0.2) / np.maximum(mean(0.2, 0.5), self.config.contact_duty) - 1.0
+        return mean(0.0, FELT_NOW_S) / np.maximum(mean(FELT_NOW_S, FELT_BEFORE_S), self.config.contact_duty) - 1.0
 
     def lower_until_felt(self, side: str, centre_m, max_speed_m_s: float) -> Steps:
         """Lower the hand towards `landing_search_m` below `centre_m` (where the held object looks
         resting), stopping where a landing is felt: within `landing_attend_m` above it, some
-        finger's `felt_change` above `landing_rise`, during the descent or the moment after it. Felt, the hand goes to `PLACE_PRESS_M` below
-        where it was when the felt change began (the haptic delay and the comparison window ago):
-        the light press a sighted set-down aims at, which holds the object while the fingers open,
-        rather than the further press its own delay made."""
+        finger's `felt_change` above `landing_rise`, during the descent or the moment after it.
+        Felt, the hand goes to `PLACE_PRESS_M` below where it was when the felt change began (the
+        haptic delay and `FELT_NOW_S` ago): the light press a sighted set-down aims at, which holds
+        the object while the fingers open, rather than the further press its own delay made."""
         c = self.config
         rest = np.asarray(centre_m, float)
         hand = self.hands[side]
-        lag = self.haptic_delay_steps + int(round(0.2 / self.dt_s))
+        lag = self.haptic_delay_steps + int(round(FELT_NOW_S / self.dt_s))
         path = []
         descent = self.move(side, centre=rest - [0.0, 0.0, c.landing_search_m], precision_m=0.003, max_speed_m_s=max_speed_m_s)
         for _ in itertools.chain(descent, self.wait(lag * self.dt_s)):  # still attending while the last of it is felt

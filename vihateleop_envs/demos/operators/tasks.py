@@ -14,6 +14,7 @@ import numpy as np
 from vihateleop_envs.demos import by_task
 from vihateleop_envs.demos.operators.base import Steps, SyntheticOperator
 from vihateleop_envs.demos.operators.motion import rotvec_to_mat
+from vihateleop_envs.demos.operators.skills import PLACE_PRESS_M
 from vihateleop_envs.grasping import box_face_axis
 from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg_transfer, fruit_place, peg_in_hole
 
@@ -107,7 +108,7 @@ class CubeStackOperator(SyntheticOperator):
                 self.give_up("grasp_failed")
                 return
             base, _ = self.view.pose(f"{below}_cube")
-            yield from self.place("right", f"{cube}_cube", base + [0.0, 0.0, width - 0.003], above_m=0.06,
+            yield from self.place("right", f"{cube}_cube", base + [0.0, 0.0, width - PLACE_PRESS_M], above_m=0.06,
                                   descend_speed_m_s=0.05, retreat_m=0.1, rest_m=base + [0.0, 0.0, width])  # fmt: skip
             yield from self.dwell()
         yield from self.go_home("right")
