@@ -9,6 +9,7 @@ from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 
 from vihateleop_policy.action_space import ACTION_SPACES, FLANGE_ACTION_DIM, FLANGE_STATE_DIM, JOINTS
+from vihateleop_policy.grasp_memory import GraspRule
 
 POINT_CLOUD = "observation.point_cloud"
 POINT_RGB = "observation.point_cloud_rgb"
@@ -23,6 +24,9 @@ SCENE_RGB = "observation.point_cloud_rgb.episode_start"
 LATCHED_CENTROIDS = "observation.point_cloud.latched_centroids"
 """Each anchor object's latched centroid (K, 3) at the window's last observation
 (`object_anchor_latch_fraction`): the data loader computes it from the episode's clouds so far."""
+GRASP_TAXELS = "observation.tactile_points.grasp"
+"""The taxels (M, 4) of the moment the episode's first grasp settled, zeros before (`grasp_memory`):
+the data loader computes them from the episode's taxels so far, the policy keeps them at rollout."""
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -71,6 +75,14 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         contact_passthrough: the contact branch outputs its per-pad features themselves beside its
             MLP's output, so the U-Net's conditioning reads the contact geometry linearly; a small
             MLP trained for a few thousand steps keeps only part of it (results/recipe/README.md).
+        grasp_memory: the contact branch also reads the taxels of the moment the episode's first
+            grasp settled (`grasp_memory.py`; zeros before), through the same contact features as
+            the current ones: where the object was taken from, which fixes where a task's goal is
+            when the two are a known distance apart (PegInHole's two holes). Needs the contact
+            encoding; ignored by vision policies, which have no touch to remember.
+        grasp_memory_threshold_mm, grasp_memory_min_pads, grasp_memory_settle_steps: the grasp
+            counts as settled once `min_pads` pads have each summed at least `threshold_mm` of
+            deformation for `settle_steps` consecutive steps (`grasp_memory.GraspRule`).
         touch_dropout: training only: the probability that a sample's pads read no deformation
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
             the taxels keep their positions). Modality dropout, meant to keep a policy from
@@ -212,6 +224,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     contact_moments: bool = False
     contact_passthrough: bool = False
     touch_dropout: float = 0.0
+    grasp_memory: bool = False
+    grasp_memory_threshold_mm: float = 5.0
+    grasp_memory_min_pads: int = 2
+    grasp_memory_settle_steps: int = 10
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -303,6 +319,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             raise ValueError("contact_moments are scaled by contact_offset_scale_mm: set it too (12.0, half a pad's length)")
         if not 0.0 <= self.touch_dropout <= 1.0:
             raise ValueError(f"touch_dropout is a probability in [0, 1], got {self.touch_dropout}")
+        if self.grasp_memory:
+            if self.uses_tactile and not self.uses_contact_features:
+                raise ValueError(f"grasp_memory is read through the contact features: it needs a tactile_encoding with 'contact', "
+                                 f"not {self.tactile_encoding!r}")  # fmt: skip
+            GraspRule(self.grasp_memory_threshold_mm, self.grasp_memory_min_pads, self.grasp_memory_settle_steps)  # validates it
         if self.hand_frame_mapping not in ("linear", "tanh"):
             raise ValueError(f"hand_frame_mapping must be 'linear' or 'tanh', got {self.hand_frame_mapping!r}")
         if self.hand_frame_scale_m <= 0:
@@ -342,6 +363,17 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                           held_3d=bool(self.object_anchor_held_3d), latch_set=bool(self.object_anchor_latch_set))  # fmt: skip
 
     @property
+    def uses_grasp_memory(self) -> bool:
+        return self.grasp_memory and self.uses_contact_features
+
+    @property
+    def grasp_rule(self) -> GraspRule | None:
+        """The `grasp_memory.GraspRule` of the grasp_memory settings, or None where the policy has no memory."""
+        if not self.uses_grasp_memory:
+            return None
+        return GraspRule(float(self.grasp_memory_threshold_mm), int(self.grasp_memory_min_pads), int(self.grasp_memory_settle_steps))
+
+    @property
     def cloud_keys(self) -> tuple[str, ...]:
         """The visual cloud's inputs: its points and, with `point_colour`, their colours."""
         return (POINT_CLOUD, POINT_RGB) if self.point_colour else (POINT_CLOUD,)
@@ -376,9 +408,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
 
     @property
     def batch_keys(self) -> tuple[str, ...]:
-        """What a training batch must hold besides the action: the inputs and, with
-        `scene_context`, the episode's first cloud (and its colours)."""
-        return self.required_inputs + (tuple(f"{k}.episode_start" for k in self.cloud_keys) if self.scene_context else ())
+        """What a training batch must hold besides the action: the inputs, with `scene_context` the
+        episode's first cloud (and its colours), with `grasp_memory` the grasp's taxels."""
+        scene = tuple(f"{k}.episode_start" for k in self.cloud_keys) if self.scene_context else ()
+        return self.required_inputs + scene + ((GRASP_TAXELS,) if self.uses_grasp_memory else ())
 
     @property
     def observation_delta_indices(self) -> list[int]:

@@ -9,6 +9,7 @@ job) and raw point clouds in metres:
     observation.point_cloud     (B, n_obs_steps, N, 3)
     observation.point_cloud_rgb (B, n_obs_steps, N, 3)   with point_colour only
     observation.tactile_points  (B, n_obs_steps, M, 4)   visual-tactile only
+    observation.tactile_points.grasp (B, M, 4)         with grasp_memory only
     action                      (B, horizon, A)           training only
 """
 
@@ -24,12 +25,13 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from vihateleop_policy.configuration_vitac import (
-    ACTION, ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
+    ACTION, ENV_STATE, GRASP_TAXELS, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
     COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, HAND_FRAME_FEATURES, POINT_FEATURES,
     ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, hand_centre, pool_taxels,
 )  # fmt: skip
+from vihateleop_policy.grasp_memory import GraspLatch
 from vihateleop_policy.unet import ConditionalUnet1D
 
 
@@ -48,6 +50,7 @@ class ViTacDiffusionModel(nn.Module):
         if config.uses_contact_features:
             per_pad = CONTACT_FEATURES + (CONTACT_OFFSET_FEATURES if config.contact_offset_scale_mm is not None else 0)
             per_pad += CONTACT_MOMENT_FEATURES if config.contact_moments else 0
+            per_pad *= 2 if config.uses_grasp_memory else 1  # the grasp's contact features beside the current ones
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
             step_dim += config.contact_feature_dim + (config.tactile_grid[0] * per_pad if config.contact_passthrough else 0)
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
@@ -91,12 +94,19 @@ class ViTacDiffusionModel(nn.Module):
     def _denoiser(self, batch_size: int):
         return self._traced_unet if self._traced_unet is not None and batch_size == self._traced_batch else self.unet
 
-    def contact_branch(self, taxels: Tensor) -> Tensor:
+    def contact_branch(self, taxels: Tensor, grasp: Tensor | None = None) -> Tensor:
         """(B, P*H*W, 4) taxels -> (B, D) the contact branch's output: its MLP over the per-pad
-        contact features (`encoder.contact_features`), and with `contact_passthrough` the features too."""
+        contact features (`encoder.contact_features`; with `grasp_memory` those of the grasp's
+        taxels `grasp` (B, P*H*W, 4) beside them), and with `contact_passthrough` the features too."""
         c = self.config
-        contacts = contact_features(taxels, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
+
+        def features(points: Tensor) -> Tensor:
+            return contact_features(points, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
                                     c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm, moments=c.contact_moments)  # fmt: skip
+
+        contacts = features(taxels)
+        if c.uses_grasp_memory:
+            contacts = torch.cat([contacts, features(grasp)], dim=-1)
         encoded = self.contact_encoder(contacts)
         return torch.cat([encoded, contacts.flatten(1)], dim=-1) if c.contact_passthrough else encoded
 
@@ -130,7 +140,8 @@ class ViTacDiffusionModel(nn.Module):
             state = torch.cat([state, batch[ENV_STATE].flatten(0, 1)], dim=-1)
         parts = [self.point_encoder(points), self.state_encoder(state)]
         if c.uses_contact_features:
-            parts.append(self.contact_branch(taxels))
+            grasp = batch[GRASP_TAXELS].repeat_interleave(T, dim=0) if c.uses_grasp_memory else None  # one memory per window
+            parts.append(self.contact_branch(taxels, grasp))
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
             scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None
@@ -213,11 +224,16 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         self._queues[ACTION] = deque(maxlen=self.config.n_action_steps)
         self._scene: dict[str, Tensor] | None = None  # the episode's first cloud (and colours), keyed as in a batch
         self._unexecuted: Tensor | None = None  # the last chunk's predictions past its executed part
+        rule = self.config.grasp_rule
+        self._grasp = GraspLatch(rule, self.config.tactile_grid[0]) if rule is not None else None
+        self._grasp_memory: Tensor | None = None
 
     def _stacked_observations(self) -> dict[str, Tensor]:
         out = {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
         if self.config.scene_context:
             out.update(self._scene)
+        if self._grasp is not None:
+            out[GRASP_TAXELS] = self._grasp_memory
         return out
 
     @torch.no_grad()
@@ -241,6 +257,9 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
             raise KeyError(f"observation lacks {missing} (the {self.config.modality} policy needs {list(self.observation_keys)})")
         if self._scene is None:
             self._scene = {f"{key}.episode_start": batch[key] for key in self.config.cloud_keys}
+        if self._grasp is not None:  # every observation, as the data loader's column
+            taxels = batch[TACTILE_POINTS]
+            self._grasp_memory = torch.from_numpy(self._grasp.update(taxels.detach().cpu().numpy())).to(taxels)
         for key in self.observation_keys:
             queue = self._queues[key]
             if not queue:

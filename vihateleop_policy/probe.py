@@ -21,7 +21,11 @@ episodes by leave-one-episode-group-out validation. Features probed:
 - the same network with its initial (random) weights, the baseline a feature must beat;
 - raw inputs: the joint state, and the analytic per-pad contact features (`encoder.contact_features`),
   without and with the contact's offset from each pad centre, and with the contact patches'
-  second moments too (a held object's tilt).
+  second moments too (a held object's tilt); and the current ones with offsets beside those of the
+  grasp memory (`grasp_memory.py`, the policy's rule or the default one) and the sign of the
+  remembered taxels' mean y: where the object was taken from, and on which side of the base frame
+  (PegInHole's goal, the other hole, lies 16 cm from it towards the other side, an offset whose
+  sign a linear probe cannot compute from a position).
 
 Errors are RMS over frames of the error norm, in millimetres, in 3-D, horizontally (x, y: what
 lines a peg up with a hole) and vertically, next to the spread of the target (the error of
@@ -145,6 +149,7 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
     """Name -> (frames, features) on the held frames: the trained and the random-weight encoder's
     parts, the raw joint state and, where the dataset has taxels, the raw per-pad contact features."""
     from vihateleop_policy.encoder import CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, contact_features
+    from vihateleop_policy.grasp_memory import GraspRule, grasp_column
 
     c = policy.config
     feature_sets: dict[str, np.ndarray] = {}
@@ -164,6 +169,11 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
         with_offsets = CONTACT_FEATURES + CONTACT_OFFSET_FEATURES
         for name, width in (("", CONTACT_FEATURES), ("+offsets", with_offsets), ("+offsets+moments", full.shape[-1])):
             feature_sets[f"raw/contact_features{name}"] = full[..., :width].flatten(1).numpy()
+        memory = grasp_column(data.arrays[TACTILE_POINTS], data.arrays["episode_index"], grid[0], c.grasp_rule or GraspRule())[held]
+        remembered = contact_features(torch.from_numpy(memory), grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM)
+        side = np.sign(memory[..., 1].mean(1, keepdims=True))  # the grasp's side of the base frame's x-z plane
+        feature_sets["raw/contact_features+offsets+grasp_memory"] = np.concatenate(
+            [full[..., :with_offsets].flatten(1).numpy(), remembered.flatten(1).numpy(), side], axis=1)  # fmt: skip
     return feature_sets
 
 
@@ -180,6 +190,10 @@ def policy_windows(c, dataset: str | Path, keys: tuple[str, ...]):
 
         kinematics = FlangeKinematics()
         data.transform_column(STATE, lambda joints: kinematics.state(joints, arm_joints=c.flange_state_arm_joints))
+    if c.uses_grasp_memory:
+        from vihateleop_policy.grasp_memory import add_grasp_column
+
+        add_grasp_column(data, c)
     return data
 
 
