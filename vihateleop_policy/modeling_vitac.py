@@ -170,12 +170,16 @@ class ViTacDiffusionModel(nn.Module):
         return loss[valid].mean()  # the mean over real targets only, not diluted by the padded ones
 
     def _drop_touch(self, batch: dict[str, Tensor], generator: torch.Generator | None) -> dict[str, Tensor]:
-        """The batch with each sample's deformation zeroed with probability `touch_dropout`."""
+        """The batch with each sample's deformation zeroed with probability `touch_dropout` (and its
+        grasp memory emptied: without touch no grasp is felt to settle)."""
         taxels = batch[TACTILE_POINTS]
         keep = torch.rand(taxels.shape[0], generator=generator, device=taxels.device) >= self.config.touch_dropout
         taxels = taxels.clone()
         taxels[..., 3] *= keep.to(taxels.dtype).view(-1, *([1] * (taxels.dim() - 2)))
-        return {**batch, TACTILE_POINTS: taxels}
+        dropped = {TACTILE_POINTS: taxels}
+        if self.config.uses_grasp_memory:
+            dropped[GRASP_TAXELS] = batch[GRASP_TAXELS] * keep.to(taxels.dtype).view(-1, 1, 1)
+        return {**batch, **dropped}
 
     @torch.no_grad()
     def sample(self, batch: dict[str, Tensor], noise: Tensor | None = None, generator: torch.Generator | None = None) -> Tensor:

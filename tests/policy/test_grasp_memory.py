@@ -80,3 +80,6 @@ def test_the_policy_keeps_at_rollout_the_memory_it_was_trained_with(tiny_dataset
     noise = torch.randn((1, 8, 4), generator=torch.Generator().manual_seed(0))
     a, b = (policy.model.generate_actions(trainer.preprocessor(w), noise) for w in (window, forgotten))
     assert (a - b).abs().max() > 1e-3
+    # touch dropout forgets the grasp too, as a rollout with touch off never feels it
+    policy.config.touch_dropout = 1.0
+    assert window[GRASP_TAXELS].any() and not policy.model._drop_touch(window, None)[GRASP_TAXELS].any()
