@@ -80,6 +80,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             the current ones: where the object was taken from, which fixes where a task's goal is
             when the two are a known distance apart (PegInHole's two holes). Needs the contact
             encoding; ignored by vision policies, which have no touch to remember.
+        grasp_memory_relative: the memory enters as each pad's contact displacement since the grasp
+            (over `grasp_memory_scale_m`, and whether a grasp is remembered) instead of the grasp's
+            own contact features, which with few demonstrations name each of them
+            (`grasp_memory.grasp_displacement`).
         grasp_memory_threshold_mm, grasp_memory_min_pads, grasp_memory_settle_steps: the grasp
             counts as settled once `min_pads` pads have each summed at least `threshold_mm` of
             deformation for `settle_steps` consecutive steps (`grasp_memory.GraspRule`).
@@ -228,6 +232,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     grasp_memory_threshold_mm: float = 5.0
     grasp_memory_min_pads: int = 2
     grasp_memory_settle_steps: int = 10
+    grasp_memory_relative: bool = False
+    grasp_memory_scale_m: float = 0.1
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -324,6 +330,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                 raise ValueError(f"grasp_memory is read through the contact features: it needs a tactile_encoding with 'contact', "
                                  f"not {self.tactile_encoding!r}")  # fmt: skip
             GraspRule(self.grasp_memory_threshold_mm, self.grasp_memory_min_pads, self.grasp_memory_settle_steps)  # validates it
+            if not self.grasp_memory_scale_m > 0:
+                raise ValueError(f"grasp_memory_scale_m must be > 0, got {self.grasp_memory_scale_m}")
         if self.hand_frame_mapping not in ("linear", "tanh"):
             raise ValueError(f"hand_frame_mapping must be 'linear' or 'tanh', got {self.hand_frame_mapping!r}")
         if self.hand_frame_scale_m <= 0:

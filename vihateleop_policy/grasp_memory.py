@@ -15,6 +15,16 @@ For pad p with taxel deformations d_{p,i}(t) (mm) at step t:
     t*            = the first t with held(t - settle_steps + 1), ..., held(t) all true
     memory(t)     = taxels(t*) for t >= t*, zeros before (no position, no deformation)
 
+With `relative` (`grasp_displacement`) the policy reads instead, per pad, how far its contact
+centroid c_p has moved since then, and whether a grasp is remembered at all:
+
+    displacement_p(t) = (c_p(t) - c_p(t*)) / scale_m  for t >= t*, 0 before;   remembered(t) = [t >= t*]
+
+The grasp's own place differs from episode to episode, and with a few dozen demonstrations it
+names each of them, which a network can fit instead of learning from it where the goal is; the
+displacement to the goal is the same in every episode (the spacing of PegInHole's holes), so it
+names none.
+
 Only the first grasp is kept: a grip that loosens and closes again as the tube meets the rim
 does not move it. The policy reads the memory through the same contact features as the current
 taxels (`encoder.contact_features`): before t* they are those of untouched pads at the origin,
@@ -27,6 +37,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
+from torch import Tensor
+
+GRASP_DISPLACEMENT_FEATURES = 4
+"""Per pad with `relative`: the contact centroid's displacement since the grasp x, y, z, and whether a grasp is remembered."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +96,18 @@ class GraspLatch:
         self.memory[keep] = taxels[keep]
         self._kept |= keep
         return self.memory.copy()
+
+
+def grasp_displacement(now: Tensor, then: Tensor, memory: Tensor, workspace_min: Tensor, workspace_max: Tensor,
+                       scale_m: float) -> Tensor:  # fmt: skip
+    """Per-pad contact features now and of the remembered taxels (B, P, F), whose first three are
+    the normalised contact centroid (`encoder.contact_features`), and the remembered taxels
+    (B, P*H*W, 4) -> (B, P, GRASP_DISPLACEMENT_FEATURES): each centroid's displacement since the
+    grasp over `scale_m` (m), zero where no grasp is remembered, and that flag."""
+    remembered = (memory[..., 3] > 0).any(-1).to(now.dtype)[:, None, None]  # (B, 1, 1)
+    metres_per_unit = (workspace_max - workspace_min) / 2.0
+    moved = (now[..., :3] - then[..., :3]) * metres_per_unit / scale_m * remembered
+    return torch.cat([moved, remembered.expand(-1, now.shape[1], 1)], dim=-1)
 
 
 def grasp_frames(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule: GraspRule) -> np.ndarray:

@@ -31,7 +31,7 @@ from vihateleop_policy.encoder import (
     COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, HAND_FRAME_FEATURES, POINT_FEATURES,
     ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, hand_centre, pool_taxels,
 )  # fmt: skip
-from vihateleop_policy.grasp_memory import GraspLatch
+from vihateleop_policy.grasp_memory import GRASP_DISPLACEMENT_FEATURES, GraspLatch, grasp_displacement
 from vihateleop_policy.unet import ConditionalUnet1D
 
 
@@ -50,7 +50,8 @@ class ViTacDiffusionModel(nn.Module):
         if config.uses_contact_features:
             per_pad = CONTACT_FEATURES + (CONTACT_OFFSET_FEATURES if config.contact_offset_scale_mm is not None else 0)
             per_pad += CONTACT_MOMENT_FEATURES if config.contact_moments else 0
-            per_pad *= 2 if config.uses_grasp_memory else 1  # the grasp's contact features beside the current ones
+            if config.uses_grasp_memory:  # the grasp's contact features, or the displacements since it, beside the current ones
+                per_pad += GRASP_DISPLACEMENT_FEATURES if config.grasp_memory_relative else per_pad
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
             step_dim += config.contact_feature_dim + (config.tactile_grid[0] * per_pad if config.contact_passthrough else 0)
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
@@ -106,7 +107,10 @@ class ViTacDiffusionModel(nn.Module):
 
         contacts = features(taxels)
         if c.uses_grasp_memory:
-            contacts = torch.cat([contacts, features(grasp)], dim=-1)
+            remembered = features(grasp)
+            if c.grasp_memory_relative:
+                remembered = grasp_displacement(contacts, remembered, grasp, self.workspace_min, self.workspace_max, c.grasp_memory_scale_m)
+            contacts = torch.cat([contacts, remembered], dim=-1)
         encoded = self.contact_encoder(contacts)
         return torch.cat([encoded, contacts.flatten(1)], dim=-1) if c.contact_passthrough else encoded
 

@@ -8,7 +8,8 @@ import torch
 from conftest import EPISODES, FRAMES, TINY_POLICY, tiny_frames
 
 from vihateleop_policy.configuration_vitac import GRASP_TAXELS, POINT_CLOUD, STATE, TACTILE_POINTS, ViTacDiffusionConfig
-from vihateleop_policy.grasp_memory import GraspLatch, GraspRule, grasp_column, grasp_frames
+from vihateleop_policy.encoder import contact_features
+from vihateleop_policy.grasp_memory import GraspLatch, GraspRule, grasp_column, grasp_displacement, grasp_frames
 from vihateleop_policy.training import Trainer, TrainConfig
 
 PADS, TAXELS_PER_PAD = 3, 4
@@ -49,17 +50,34 @@ def test_the_memory_keeps_the_first_settled_grasp_and_nothing_before_it():
     assert not latch.update(episode[7:8]).any()  # a new episode starts empty
 
 
+def test_the_displacement_since_the_grasp_is_each_pads_contact_move_and_nothing_before_it():
+    lo, hi = torch.tensor([0.0, -0.5, 0.0]), torch.tensor([1.0, 0.5, 1.0])
+    grid = (PADS, 2, 2)
+    then = torch.from_numpy(_taxels([0.6, 0.6, 0.0], 0))[None]
+    now = then.clone()
+    now[..., :3] += torch.tensor([0.01, -0.16, 0.002])  # the whole hand moved 16 cm along -y
+    features = [contact_features(t, grid, lo, hi, 2.5, offset_scale_mm=12.0) for t in (now, then)]
+    moved = grasp_displacement(*features, then, lo, hi, scale_m=0.1)[0]
+    torch.testing.assert_close(moved[:, :3], torch.tensor([0.1, -1.6, 0.02]).expand(PADS, 3), atol=1e-5, rtol=0)
+    assert (moved[:, 3] == 1).all()  # untouched pads move with the hand (their centroid is the pad centre)
+    nothing = grasp_displacement(features[0], features[0], torch.zeros_like(then), lo, hi, scale_m=0.1)
+    assert not nothing.any()  # before the grasp: no displacement, no memory
+
+
 def test_grasp_memory_settings_are_checked():
     with pytest.raises(ValueError, match="needs a tactile_encoding with 'contact'"):
         ViTacDiffusionConfig(grasp_memory=True, tactile_encoding="cloud")
     with pytest.raises(ValueError, match="grasp_memory_threshold_mm must be > 0"):
         ViTacDiffusionConfig(grasp_memory=True, tactile_encoding="contact", tactile_grid=(3, 2, 2), grasp_memory_threshold_mm=0.0)
+    with pytest.raises(ValueError, match="grasp_memory_scale_m must be > 0"):
+        ViTacDiffusionConfig(grasp_memory=True, tactile_encoding="contact", tactile_grid=(3, 2, 2), grasp_memory_scale_m=0.0)
     vision = ViTacDiffusionConfig(modality="vision", grasp_memory=True)  # ignored: no touch to remember
     assert not vision.uses_grasp_memory and vision.grasp_rule is None and GRASP_TAXELS not in vision.batch_keys
 
 
-def test_the_policy_keeps_at_rollout_the_memory_it_was_trained_with(tiny_dataset, tmp_path):
-    settings = TINY_POLICY | {"n_obs_steps": 1, "tactile_encoding": "contact", "grasp_memory": True,
+@pytest.mark.parametrize("relative", [False, True])
+def test_the_policy_keeps_at_rollout_the_memory_it_was_trained_with(tiny_dataset, tmp_path, relative):
+    settings = TINY_POLICY | {"n_obs_steps": 1, "tactile_encoding": "contact", "grasp_memory": True, "grasp_memory_relative": relative,
                               "grasp_memory_threshold_mm": 1.0, "grasp_memory_settle_steps": 3}  # fmt: skip
     train = TrainConfig(steps=150, batch_size=16, lr=2e-3, warmup_steps=20, ema_decay=0.99, checkpoint_every=150, log_every=50)
     trainer = Trainer(tiny_dataset, tmp_path / "run", "visual_tactile", settings, train, "cpu")
