@@ -79,7 +79,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             grasp settled (`grasp_memory.py`; zeros before), through the same contact features as
             the current ones: where the object was taken from, which fixes where a task's goal is
             when the two are a known distance apart (PegInHole's two holes). Needs the contact
-            encoding; ignored by vision policies, which have no touch to remember.
+            encoding; ignored by vision policies, which have no touch to remember. On PegInHole
+            its raw features hold the tube's offset from the target hole to 1.4 mm (2.9 without),
+            yet two trained seeds inserted less often with it (results/benchmark/README.md, "The
+            grasp memory"); not a benchmark setting.
         grasp_memory_relative: the memory enters as each pad's contact displacement since the grasp
             (over `grasp_memory_scale_m`, and whether a grasp is remembered) instead of the grasp's
             own contact features, which with few demonstrations name each of them
