@@ -30,6 +30,12 @@ does not move it. The policy reads the memory through the same contact features 
 taxels (`encoder.contact_features`): before t* they are those of untouched pads at the origin,
 which no grasp produces. With touch off (`evaluate.py --touch-off`) nothing is ever held, so the
 memory stays empty.
+
+Measured on PegInHole's 50 operator demonstrations: a ridge probe reads the tube's offset from
+the target hole from the current contact features and the memory's to 1.37 mm (2.89 from the
+current ones alone), yet policies trained with the memory inserted less often (two seeds, 36% and
+30% against 48% and 40%; results/benchmark/README.md, "The grasp memory"): the information is
+there and the network does not learn to use it from so few episodes.
 """
 
 from __future__ import annotations
