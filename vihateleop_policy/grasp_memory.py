@@ -132,10 +132,13 @@ def grasp_frames(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule:
     return out
 
 
-def grasp_column(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule: GraspRule) -> np.ndarray:
-    """(N, M, 4) recorded taxels -> (N, M, 4) float32, each frame's memory (`GraspLatch` on the episode)."""
+def grasp_column(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule: GraspRule, rows: np.ndarray | None = None) -> np.ndarray:
+    """(N, M, 4) recorded taxels -> (N, M, 4) float32, each frame's memory (`GraspLatch` on the
+    episode); with `rows` (indices into the N frames) only those frames' memories, (len(rows), M, 4)."""
     frames = grasp_frames(taxels, episode_index, pads, rule)
-    out = np.zeros(taxels.shape, dtype=np.float32)
+    if rows is not None:
+        frames = frames[rows]
+    out = np.zeros((len(frames), *taxels.shape[1:]), dtype=np.float32)
     kept = frames >= 0
     out[kept] = taxels[frames[kept]]
     return out

@@ -169,7 +169,7 @@ def _feature_sets(policy, random_twin, pre, data, held: np.ndarray, grid: tuple[
         with_offsets = CONTACT_FEATURES + CONTACT_OFFSET_FEATURES
         for name, width in (("", CONTACT_FEATURES), ("+offsets", with_offsets), ("+offsets+moments", full.shape[-1])):
             feature_sets[f"raw/contact_features{name}"] = full[..., :width].flatten(1).numpy()
-        memory = grasp_column(data.arrays[TACTILE_POINTS], data.arrays["episode_index"], grid[0], c.grasp_rule or GraspRule())[held]
+        memory = grasp_column(data.arrays[TACTILE_POINTS], data.arrays["episode_index"], grid[0], c.grasp_rule or GraspRule(), rows=held)
         remembered = contact_features(torch.from_numpy(memory), grid, lo, hi, c.deformation_full_scale_mm, offset_scale_mm=PAD_HALF_LENGTH_MM)
         side = np.sign(memory[..., 1].mean(1, keepdims=True))  # the grasp's side of the base frame's x-z plane
         feature_sets["raw/contact_features+offsets+grasp_memory"] = np.concatenate(
