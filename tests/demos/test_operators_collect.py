@@ -299,3 +299,31 @@ def test_with_haptic_events_the_operator_sets_the_cube_down_by_feel(tmp_path, ca
         collect("CubeStack", 1, tmp_path / "expert", source="expert", progress=False, haptic_events=0.3)
     with pytest.raises(ConfigError, match="haptic_events"):
         collect("CubeStack", 1, tmp_path / "on", seed=0, source="operator", progress=False)
+
+
+@pytest.mark.slow
+def test_a_coarser_align_tolerance_pushes_the_tube_in_sooner(tmp_path, capped):
+    capped["steps"] = 800  # whole episodes
+    from vihateleop_envs.tasks.peg_in_hole import HOLE_DEPTH_M, HOLE_FLOOR_M, TUBE_HALF_LENGTH_M
+
+    def entry_s(folder) -> float:
+        """When the tube, once lifted, first goes below the rim, s."""
+        episode = read_episode(episode_path(folder, 0))
+        bottom_m = episode.arrays["observation.privileged_state"][:, 5] - TUBE_HALF_LENGTH_M
+        rim_m = HOLE_FLOOR_M + HOLE_DEPTH_M
+        lifted = np.flatnonzero(bottom_m > rim_m + 0.02)[0]
+        return float(np.flatnonzero((np.arange(len(bottom_m)) > lifted) & (bottom_m < rim_m - 0.001))[0] * episode.meta["control_dt_s"])
+
+    fine = collect("PegInHole", 1, tmp_path / "fine", seed=0, source="operator", progress=False)
+    coarse = collect("PegInHole", 1, tmp_path / "coarse", seed=0, source="operator", progress=False,
+                     hole_align_tolerance_m=0.0025)  # fmt: skip
+    assert fine["successes"] == coarse["successes"] == 1  # the pinch's compliance takes the tube in from a few mm off
+    assert coarse["hole_align_tolerance_m"] == 0.0025 and "hole_align_tolerance_m" not in fine
+    assert read_episode(episode_path(tmp_path / "coarse", 0)).meta["source_config"]["config"]["hole_align_tolerance_m"] == 0.0025
+    assert entry_s(tmp_path / "coarse") < entry_s(tmp_path / "fine") - 3.0  # fewer, quicker corrective moves over the hole
+    with pytest.raises(ConfigError, match="align-tolerance-mm must lie in"):
+        collect("PegInHole", 1, tmp_path / "x", source="operator", progress=False, hole_align_tolerance_m=0.05)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("PegInHole", 1, tmp_path / "y", source="expert", progress=False, hole_align_tolerance_m=0.0025)
+    with pytest.raises(ConfigError, match="hole_align_tolerance_m"):
+        collect("PegInHole", 1, tmp_path / "fine", seed=0, source="operator", progress=False, hole_align_tolerance_m=0.0025)

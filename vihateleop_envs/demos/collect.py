@@ -2,7 +2,8 @@
 
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
-        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--align-tolerance-mm 2.5] \\
+        [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -27,7 +28,11 @@ range of heights. `--haptic-events S` gives a share S of each vibration motor's 
 events (`teleop/haptics.py`): a firm grip holds the paper's pressure mapping at full duty, so a
 cube landing on the one below changes the pad map but not the vibration; with events rendered
 the landing can be felt, and the CubeStack operators (haptics on) stop a cube's descent where
-they feel it land: demonstrations whose release depends on contact.
+they feel it land: demonstrations whose release depends on contact. `--align-tolerance-mm T` sets
+how closely the PegInHole operators line the tube up with the hole by eye before they push
+(`OperatorConfig.hole_align_tolerance_m`; default 0.8, under the 1.5 mm clearance): at 2-3 mm
+they line up about as well as a policy's camera resolves the hole and leave the rest to the
+pinch's compliance, demonstrations whose push does not wait for sub-millimetre corrections.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -68,7 +73,8 @@ from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
-OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m")  # OperatorConfig fields a collection may set
+OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m")
+"""The `OperatorConfig` fields a collection may set."""
 
 
 def _check_config(out: Path, config: dict[str, Any]) -> None:
@@ -154,7 +160,7 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
                        parallel: str | None, backend: str, address: str | None,
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
                        approach_offset_m: float | None = None, place_height_spread_m: float = 0.0,
-                       haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
+                       haptic_events: float = 0.0, hole_align_tolerance_m: float | None = None) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -190,10 +196,14 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             raise ConfigError(f"--haptic-events must lie in [0, 0.5] (a share of the motor's duty), got {haptic_events:g}")
         if haptic_events > 0:  # absent at 0
             config["haptic_events"] = float(haptic_events)
+        if hole_align_tolerance_m is not None:  # absent when not given
+            if not (math.isfinite(hole_align_tolerance_m) and 0.0002 <= hole_align_tolerance_m <= 0.01):
+                raise ConfigError(f"--align-tolerance-mm must lie in [0.2, 10], got {hole_align_tolerance_m * 1e3:g}")
+            config["hole_align_tolerance_m"] = float(hole_align_tolerance_m)
     elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
-          or place_height_spread_m or haptic_events):
-        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread and haptic events "
-                          "are settings of the operator source (--source operator)")  # fmt: skip
+          or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None):
+        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread, haptic events and "
+                          "align tolerance are settings of the operator source (--source operator)")  # fmt: skip
     return config
 
 
@@ -201,17 +211,20 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             progress: bool = True, haptics: bool | None = None, parallel: str | None = None, backend: str = "local",
             address: str | None = None, perturbation: PerturbationConfig | None = None,
             grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
-            place_height_spread_m: float = 0.0, haptic_events: float = 0.0) -> dict[str, Any]:  # fmt: skip
+            place_height_spread_m: float = 0.0, haptic_events: float = 0.0,
+            hole_align_tolerance_m: float | None = None) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
     (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
     `approach_offset_m` (default None, the `OperatorConfig` default), `place_height_spread_m`
-    (default 0) and `haptic_events` (default 0: the paper's haptic mapping; else the share of
-    the duty given to contact events, `HapticsConfig.transient_share`) are operator settings.
+    (default 0), `haptic_events` (default 0: the paper's haptic mapping; else the share of
+    the duty given to contact events, `HapticsConfig.transient_share`) and
+    `hole_align_tolerance_m` (default None, the `OperatorConfig` default) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
-                                grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events)  # fmt: skip
+                                grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events,
+                                hole_align_tolerance_m)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -247,6 +260,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", place height spread {1000 * config['place_height_spread_m']:g} mm"
     if "haptic_events" in config:
         label += f", haptic events {config['haptic_events']:g}"
+    if "hole_align_tolerance_m" in config:
+        label += f", hole align tolerance {1000 * config['hole_align_tolerance_m']:g} mm"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
     extra = ((haptics, parallel, perturbation if "perturbation" in config else None, overrides, config.get("haptic_events", 0.0))
@@ -304,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator: give this share of each vibration motor's duty to contact events (rises of the pad's "
                              "deformation), so that a landing through a held object can be felt; operators who feel them set "
                              "cubes down by feel (default 0: the paper's pressure mapping)")  # fmt: skip
+    parser.add_argument("--align-tolerance-mm", type=float, default=None,
+                        help="operator: how closely to line a held object up with a hole by eye before pushing it in "
+                             "(PegInHole; default 0.8, under the 1.5 mm clearance)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -319,7 +337,8 @@ def main(argv: list[str] | None = None) -> int:
                           haptics=haptics, parallel=args.parallel, backend=args.backend, address=args.address,
                           perturbation=perturbation, grasp_spread_m=args.grasp_spread_mm / 1000,
                           approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
-                          place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events)  # fmt: skip
+                          place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events,
+                          hole_align_tolerance_m=None if args.align_tolerance_mm is None else args.align_tolerance_mm / 1000)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

@@ -72,6 +72,10 @@ class OperatorConfig:
     the operator lowers it at most landing_search_m below that and stops where it feels the
     landing (a felt rise of landing_rise of the duty, attended to from landing_attend_m above;
     module docstring), pressing 3 mm past where the felt change began before letting go.
+    Inserting: hole_align_tolerance_m (how closely the operator lines a held object up with a
+    hole by eye before and after lowering it to the rim: PegInHole's tube bottom on the hole's
+    axis; 0.8 mm by default, under the hole's 1.5 mm clearance; a choice: coarser, the push
+    leaves the centring to the pinch's compliance, which takes the tube in from about 3 mm off).
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -125,6 +129,7 @@ class OperatorConfig:
     landing_search_m: float = 0.003
     landing_attend_m: float = 0.01
     landing_rise: float = 0.4
+    hole_align_tolerance_m: float = 0.0008
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

@@ -26,7 +26,6 @@ class PegInHoleOperator(SyntheticOperator):
 
     task = "PegInHole"
     watched = ("tube",)
-    ALIGN_TOLERANCE_M = 0.0008
     MAX_TILT_RAD = np.radians(1.5)
     MAX_ALIGN_MOVES = 8
     PUSH_ATTEMPTS = 2
@@ -37,7 +36,7 @@ class PegInHoleOperator(SyntheticOperator):
 
     def _align(self, hole: np.ndarray) -> Steps:
         """Look, then turn the hand to stand the tube upright and shift it over the hole; again
-        until it looks right (or `MAX_ALIGN_MOVES` moves)."""
+        until it looks right (within `hole_align_tolerance_m`; or `MAX_ALIGN_MOVES` moves)."""
         c = self.config
         hand = self.hands["right"]
         for _ in range(self.MAX_ALIGN_MOVES):
@@ -46,13 +45,13 @@ class PegInHoleOperator(SyntheticOperator):
             axis = R_tube[:, 2] * np.sign(R_tube[2, 2])
             tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
             error = np.append(hole[:2] - self._bottom()[:2], 0.0)
-            if np.linalg.norm(error) < self.ALIGN_TOLERANCE_M and tilt < self.MAX_TILT_RAD:
+            if np.linalg.norm(error) < c.hole_align_tolerance_m and tilt < self.MAX_TILT_RAD:
                 return
             R = hand.R_flange
             if tilt >= self.MAX_TILT_RAD:
                 turn = np.cross(axis, [0.0, 0.0, 1.0])
                 R = rotvec_to_mat(c.correction_gain * tilt * turn / np.linalg.norm(turn)) @ R
-            yield from self.move("right", centre=hand.centre_m + c.correction_gain * error, R=R, precision_m=self.ALIGN_TOLERANCE_M,
+            yield from self.move("right", centre=hand.centre_m + c.correction_gain * error, R=R, precision_m=c.hole_align_tolerance_m,
                                  max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
         self.log("align_unfinished", error_mm=float(np.linalg.norm(hole[:2] - self._bottom()[:2]) * 1e3))
 
