@@ -134,7 +134,7 @@ def grasp_frames(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule:
 
 def grasp_column(taxels: np.ndarray, episode_index: np.ndarray, pads: int, rule: GraspRule, rows: np.ndarray | None = None) -> np.ndarray:
     """(N, M, 4) recorded taxels -> (N, M, 4) float32, each frame's memory (`GraspLatch` on the
-    episode); with `rows` (indices into the N frames) only those frames' memories, (len(rows), M, 4)."""
+    episode); with `rows` (indices or a boolean mask over the N frames) only those frames' memories."""
     frames = grasp_frames(taxels, episode_index, pads, rule)
     if rows is not None:
         frames = frames[rows]
