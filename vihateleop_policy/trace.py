@@ -16,11 +16,13 @@ the third decimal and, rarely, an outcome. Writes `<out>/<policy name>_<seed>.np
 - `finger_force_n` (T, 4), `peak_finger_force_n` (T,): on the fragile object (fragile tasks only;
   the peak is the episode's so far, over every physics step, so a break shows as its jump);
 - `pinch_m`, `object_m` (T, 3): the right hand's pinch point and the task's first privileged body
-  (the object it handles), world frame;
+  (the object it handles), world frame; `object_tilt_deg` (T,): the angle between that body's z
+  axis and the world vertical (a tube wedged in a hole's mouth shows here);
 - `reward_<term>` (T,): the dense reward terms.
 
-The plot stacks the forces (with the break force), the touch, and the pinch point's offset from
-the object (x, y, z, mm), chunk starts marked. The printed line says how the episode ended.
+The plot stacks the forces (with the break force), the touch, the pinch point's offset from
+the object (x, y, z, mm) and the object's tilt, chunk starts marked. The printed line says how
+the episode ended.
 
     python -m vihateleop_policy.trace --from-report results/benchmark/ChipGrasp_operator/visual_tactile_s0.json \
         --outcome broken --out traces/vt_s0_broken
@@ -44,6 +46,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vihateleop_envs.files import save_figure_atomic, write_bytes_atomic, write_text_atomic
+from vihateleop_envs.tasks.shaping import tilt_rad
 from vihateleop_policy.outcomes import outcome
 from vihateleop_policy.report import write_json
 from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
@@ -74,11 +77,12 @@ def trace_episode(policy: str | Path, task: str, seed: int, settings: RolloutSet
         chunk_start = not runner.policy._queues["action"]
         action = runner.act({key: value[None] for key, value in obs.items()})[0]
         obs, _, terminated, truncated, info = env.step(action)
+        object_m, object_R = base.object_pose(obj) if obj else (np.full(3, np.nan), np.full((3, 3), np.nan))
         row = {
             "step": step, "time_s": (step + 1) * base.control_dt_s, "chunk_start": chunk_start, "action": action,
             "qpos": np.concatenate([base.data.qpos[r.qpos_adr] for r in base.robots]),
             "pad_force_n": info["pad_force_n"], "tactile_mm": obs["tactile"].reshape(len(obs["tactile"]), -1).sum(1),
-            "pinch_m": base.pinch_point(), "object_m": base.object_pose(obj)[0] if obj else np.full(3, np.nan),
+            "pinch_m": base.pinch_point(), "object_m": object_m, "object_tilt_deg": np.degrees(tilt_rad(object_R)),
         }  # fmt: skip
         if fragile:
             row |= {"finger_force_n": info["finger_force_n"], "peak_finger_force_n": info["peak_finger_force_n"]}
@@ -96,14 +100,14 @@ def trace_episode(policy: str | Path, task: str, seed: int, settings: RolloutSet
 
 
 def plot_trace(arrays: dict[str, np.ndarray], ending: dict[str, Any], title: str):
-    """Forces, touch and the pinch-object offset against time, chunk starts as faint lines."""
+    """Forces, touch, the pinch-object offset and the object's tilt against time, chunk starts as faint lines."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     t = arrays["time_s"]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
     force = axes[0]
     if "finger_force_n" in arrays:
         for k, name in enumerate(("thumb", "index", "middle", "ring")):
@@ -127,7 +131,9 @@ def plot_trace(arrays: dict[str, np.ndarray], ending: dict[str, Any], title: str
     axes[2].set_ylabel("offset (mm)")
     axes[2].set_ylim(-60, 60)
     axes[2].legend(fontsize=7, ncol=3)
-    axes[2].set_xlabel("time (s)")
+    axes[3].plot(t, arrays["object_tilt_deg"], "k", lw=1)
+    axes[3].set_ylabel("object tilt (deg)")
+    axes[3].set_xlabel("time (s)")
     for ax in axes:
         for s in t[arrays["chunk_start"]]:
             ax.axvline(s, color="0.85", lw=0.5, zorder=0)

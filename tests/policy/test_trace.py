@@ -31,6 +31,7 @@ def test_a_trace_follows_the_chunks_and_the_physics(tmp_path):
     assert np.abs(arrays["qpos"][-1, :7] - arrays["action"][-1, :7]).max() < 0.1
     # the first privileged body is the chip, standing in its stand at 31 mm
     assert arrays["object_m"][0, 2] == pytest.approx(0.031, abs=0.002)
+    assert arrays["object_tilt_deg"].shape == (T,) and arrays["object_tilt_deg"][0] < 5, "the chip starts upright in its stand"
 
 
 def test_a_trace_refuses_touch_off_for_a_vision_policy(tmp_path, capsys):
