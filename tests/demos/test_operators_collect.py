@@ -327,3 +327,35 @@ def test_a_coarser_align_tolerance_pushes_the_tube_in_sooner(tmp_path, capped):
         collect("PegInHole", 1, tmp_path / "y", source="expert", progress=False, hole_align_tolerance_m=0.0025)
     with pytest.raises(ConfigError, match="hole_align_tolerance_m"):
         collect("PegInHole", 1, tmp_path / "fine", seed=0, source="operator", progress=False, hole_align_tolerance_m=0.0025)
+
+
+@pytest.mark.slow
+def test_an_operator_that_feels_the_tube_slip_stops_the_jammed_push(tmp_path, capped):
+    capped["steps"] = 380  # past the jam of seed 3 at a 4 mm line-up (the push starts about 14 s in)
+    from vihateleop_envs.tasks.peg_in_hole import HOLE_DEPTH_M, HOLE_FLOOR_M, TUBE_HALF_LENGTH_M
+
+    def events(folder, name):
+        return [e for e in read_episode(episode_path(folder, 0)).meta["operator_events"] if e["event"] == name]
+
+    kwargs = dict(seed=3, source="operator", progress=False, hole_align_tolerance_m=0.004)
+    felt = collect("PegInHole", 1, tmp_path / "felt", push_slip_drop=0.25, **kwargs)
+    looked = collect("PegInHole", 1, tmp_path / "looked", **kwargs)
+    blind = collect("PegInHole", 1, tmp_path / "blind", haptics=False, push_slip_drop=0.25, **kwargs)
+    assert felt["push_slip_drop"] == blind["push_slip_drop"] == 0.25 and "push_slip_drop" not in looked
+    [slip] = events(tmp_path / "felt", "slip_felt")
+    [stuck] = events(tmp_path / "looked", "insertion_stuck")
+    assert slip["t_s"] < stuck["t_s"] - 0.3  # felt during the push, before the look that follows it
+    assert slip["bottom_above_rim_mm"] > -12.5  # short of half the set depth: jammed, not going in
+    episode = read_episode(episode_path(tmp_path / "felt", 0))
+    state = episode.arrays["observation.privileged_state"]  # pinch point (3), tube position (3), ...
+    pinch_above_tube_m = state[:, 2] - state[:, 5]
+    k = int(round(slip["t_s"] / episode.meta["control_dt_s"]))
+    carried = int(round((slip["t_s"] - 3.0) / episode.meta["control_dt_s"]))
+    assert pinch_above_tube_m[carried] - pinch_above_tube_m[k] > 0.005  # the fingers did slide down the stuck tube
+    bottom_m = state[k, 5] - TUBE_HALF_LENGTH_M
+    assert abs(bottom_m - (HOLE_FLOOR_M + HOLE_DEPTH_M)) < 0.012
+    assert not events(tmp_path / "blind", "slip_felt")  # haptics off: nothing is felt, the look decides
+    with pytest.raises(ConfigError, match="push-slip-drop must lie in"):
+        collect("PegInHole", 1, tmp_path / "x", source="operator", progress=False, push_slip_drop=1.5)
+    with pytest.raises(ConfigError, match="settings of the operator source"):
+        collect("PegInHole", 1, tmp_path / "y", source="expert", progress=False, push_slip_drop=0.25)

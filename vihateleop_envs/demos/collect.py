@@ -3,7 +3,7 @@
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
         [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--align-tolerance-mm 2.5] \\
-        [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--push-slip-drop 0.25] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -33,6 +33,10 @@ how closely the PegInHole operators line the tube up with the hole by eye before
 (`OperatorConfig.hole_align_tolerance_m`; default 0.8, under the 1.5 mm clearance): at 2-3 mm
 they line up about as well as a policy's camera resolves the hole and leave the rest to the
 pinch's compliance, demonstrations whose push does not wait for sub-millimetre corrections.
+`--push-slip-drop F` has the PegInHole operators (haptics on) stop a push where they feel the tube
+slip in the pinch, the index's felt duty dropping by the share F (`OperatorConfig.push_slip_drop`;
+a jammed tube stays put while the fingers slide down it), then lift, line up and push again:
+demonstrations whose reaction to a jammed push comes from touch, not from a look afterwards.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -73,7 +77,7 @@ from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
-OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m")
+OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m", "push_slip_drop")
 """The `OperatorConfig` fields a collection may set."""
 
 
@@ -160,7 +164,8 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
                        parallel: str | None, backend: str, address: str | None,
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
                        approach_offset_m: float | None = None, place_height_spread_m: float = 0.0,
-                       haptic_events: float = 0.0, hole_align_tolerance_m: float | None = None) -> dict[str, Any]:  # fmt: skip
+                       haptic_events: float = 0.0, hole_align_tolerance_m: float | None = None,
+                       push_slip_drop: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -200,10 +205,14 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             if not (math.isfinite(hole_align_tolerance_m) and 0.0002 <= hole_align_tolerance_m <= 0.01):
                 raise ConfigError(f"--align-tolerance-mm must lie in [0.2, 10], got {hole_align_tolerance_m * 1e3:g}")
             config["hole_align_tolerance_m"] = float(hole_align_tolerance_m)
+        if not (math.isfinite(push_slip_drop) and 0 <= push_slip_drop < 1):
+            raise ConfigError(f"--push-slip-drop must lie in [0, 1) (a share of the felt duty), got {push_slip_drop:g}")
+        if push_slip_drop > 0:  # absent at 0
+            config["push_slip_drop"] = float(push_slip_drop)
     elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
-          or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None):
-        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread, haptic events and "
-                          "align tolerance are settings of the operator source (--source operator)")  # fmt: skip
+          or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None or push_slip_drop):
+        raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread, haptic events, "
+                          "align tolerance and push slip drop are settings of the operator source (--source operator)")  # fmt: skip
     return config
 
 
@@ -212,19 +221,20 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             address: str | None = None, perturbation: PerturbationConfig | None = None,
             grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
             place_height_spread_m: float = 0.0, haptic_events: float = 0.0,
-            hole_align_tolerance_m: float | None = None) -> dict[str, Any]:  # fmt: skip
+            hole_align_tolerance_m: float | None = None, push_slip_drop: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
     (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
     `approach_offset_m` (default None, the `OperatorConfig` default), `place_height_spread_m`
     (default 0), `haptic_events` (default 0: the paper's haptic mapping; else the share of
     the duty given to contact events, `HapticsConfig.transient_share`) and
-    `hole_align_tolerance_m` (default None, the `OperatorConfig` default) are operator settings.
+    `hole_align_tolerance_m` (default None, the `OperatorConfig` default) and `push_slip_drop`
+    (default 0, `OperatorConfig.push_slip_drop`) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
                                 grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events,
-                                hole_align_tolerance_m)  # fmt: skip
+                                hole_align_tolerance_m, push_slip_drop)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -262,6 +272,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", haptic events {config['haptic_events']:g}"
     if "hole_align_tolerance_m" in config:
         label += f", hole align tolerance {1000 * config['hole_align_tolerance_m']:g} mm"
+    if "push_slip_drop" in config:
+        label += f", push slip drop {config['push_slip_drop']:g}"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
     extra = ((haptics, parallel, perturbation if "perturbation" in config else None, overrides, config.get("haptic_events", 0.0))
@@ -322,6 +334,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--align-tolerance-mm", type=float, default=None,
                         help="operator: how closely to line a held object up with a hole by eye before pushing it in "
                              "(PegInHole; default 0.8, under the 1.5 mm clearance)")  # fmt: skip
+    parser.add_argument("--push-slip-drop", type=float, default=0.0,
+                        help="operator, haptics on: stop a push into a hole where the held object is felt slipping in the "
+                             "pinch (the pinching finger's felt duty drops by this share), lift, line up, push again "
+                             "(PegInHole; default 0: push the whole way, then look)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -338,7 +354,8 @@ def main(argv: list[str] | None = None) -> int:
                           perturbation=perturbation, grasp_spread_m=args.grasp_spread_mm / 1000,
                           approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
                           place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events,
-                          hole_align_tolerance_m=None if args.align_tolerance_mm is None else args.align_tolerance_mm / 1000)  # fmt: skip
+                          hole_align_tolerance_m=None if args.align_tolerance_mm is None else args.align_tolerance_mm / 1000,
+                          push_slip_drop=args.push_slip_drop)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

@@ -75,7 +75,12 @@ class OperatorConfig:
     Inserting: hole_align_tolerance_m (how closely the operator lines a held object up with a
     hole by eye before and after lowering it to the rim: PegInHole's tube bottom on the hole's
     axis; 0.8 mm by default, under the hole's 1.5 mm clearance; a choice: coarser, the push
-    leaves the centring to the pinch's compliance, which takes the tube in from about 3 mm off).
+    leaves the centring to the pinch's compliance, which takes the tube in from about 3 mm off);
+    push_slip_drop (with haptics on, the operator stops a push where it feels the held object slip
+    in its fingers: the pinching finger's felt duty over the last 0.2 s falls by this share
+    against 0.5-0.2 s before, as it does when a jammed tube stays put and the fingers slide down
+    it; then it lifts, lines up and pushes again; 0, the default, never: it pushes the whole way
+    and looks; a choice, for demonstrations in which the reaction to a jammed push is felt).
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -130,6 +135,7 @@ class OperatorConfig:
     landing_attend_m: float = 0.01
     landing_rise: float = 0.4
     hole_align_tolerance_m: float = 0.0008
+    push_slip_drop: float = 0.0
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03
@@ -148,6 +154,8 @@ class OperatorConfig:
                      "close_slow_m_s", "open_fast_m_s", "open_slow_m_s", "drift_tau_s", "keypoint_noise_tau_s"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ConfigError(f"operator {name} must be > 0, got {getattr(self, name)!r}")
+        if not self.push_slip_drop < 1:
+            raise ConfigError(f"operator push_slip_drop is a share of the felt duty, below 1, got {self.push_slip_drop!r}")
         if self.speed_factor[0] <= 0:
             raise ConfigError(f"operator speed_factor must be > 0, got {self.speed_factor!r}")
         if not isinstance(self.max_corrections, int) or not isinstance(self.grasp_attempts, int) or self.grasp_attempts < 1:

@@ -22,7 +22,9 @@ from vihateleop_envs.tasks import bimanual_handover, chip_grasp, cube_stack, egg
 class PegInHoleOperator(SyntheticOperator):
     """Thumb-index pinch near the tube top, lift, carry over the target hole, line the tube's
     bottom up with the hole by eye (small corrective moves), lower to the rim, check again,
-    push it in, let go, retreat, go home."""
+    push it in, let go, retreat, go home. A push that leaves the tube seen short of half the set
+    depth (or, with `push_slip_drop`, one stopped where the tube is felt slipping in the pinch)
+    is followed by a lift, a new line-up and another push."""
 
     task = "PegInHole"
     watched = ("tube",)
@@ -55,6 +57,24 @@ class PegInHoleOperator(SyntheticOperator):
                                  max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
         self.log("align_unfinished", error_mm=float(np.linalg.norm(hole[:2] - self._bottom()[:2]) * 1e3))
 
+    def _push(self, push_m: float) -> Steps:
+        """Push the tube `push_m` down; with haptics on and `push_slip_drop` > 0, stop where the
+        tube is felt slipping in the pinch (the index's `felt_change` below -`push_slip_drop`
+        while the thumb still touches): a jammed tube stays put while the fingers slide down it
+        and the index pad unloads."""
+        c = self.config
+        hand = self.hands["right"]
+        push = self.move("right", centre=hand.centre_m - [0.0, 0.0, push_m], precision_m=0.002, max_speed_m_s=0.5 * c.fine_speed_m_s)
+        if self.feedback is None or c.push_slip_drop <= 0:
+            yield from push
+            return
+        index = 1 + ("if", "mf").index(hand.shape.spec.fingers[0])
+        for _ in push:
+            if self.touching("right") and self.felt_change("right")[index] < -c.push_slip_drop:
+                self.log("slip_felt", bottom_above_rim_mm=float((self._bottom()[2] - self.env.rim_z_m) * 1e3))
+                return
+            yield
+
     def script(self) -> Steps:
         env = self.env
         c = self.config
@@ -74,8 +94,7 @@ class PegInHoleOperator(SyntheticOperator):
             yield from self.move("right", centre=hand.centre_m - [0.0, 0.0, drop], precision_m=0.002, max_speed_m_s=c.fine_speed_m_s)
             yield from self._align(hole)
             depth_goal = hole[2] - peg_in_hole.SET_DEPTH_M - 0.004
-            push = self._bottom()[2] - depth_goal
-            yield from self.move("right", centre=hand.centre_m - [0.0, 0.0, push], precision_m=0.002, max_speed_m_s=0.5 * c.fine_speed_m_s)
+            yield from self._push(self._bottom()[2] - depth_goal)
             yield from self.wait(c.visual_delay_s + 0.1)
             if self._bottom()[2] < hole[2] - 0.5 * peg_in_hole.SET_DEPTH_M:
                 break
