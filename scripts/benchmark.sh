@@ -4,12 +4,13 @@
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  DEMOS=50
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
-#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>  ALIGN_MM=<mm>  SLIP=<share>
+#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>  ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
 # run and results names with it, e.g. results/benchmark/FruitPlace_operator_100; ALIGN_MM=2.5 has the
 # PegInHole operators line the tube up only that finely, vihateleop-collect --align-tolerance-mm, and
 # suffixes the names with _align2.5 after it; SLIP=0.25 has them stop a push where they feel the
-# tube slip in the pinch, --push-slip-drop, and adds _slip0.25) by the synthetic
+# tube slip in the pinch, --push-slip-drop, and adds _slip0.25; RETRY_MM=0.8 has them line up that
+# closely after a jam, --retry-align-tolerance-mm, and adds _retry0.8) by the synthetic
 # operators through the teleop stack with haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
@@ -48,15 +49,18 @@ variant="${VARIANT:-}"
 align="${ALIGN_MM:-}"
 suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 slip="${SLIP:-}"
+retry="${RETRY_MM:-}"
 [ -z "$align" ] || suffix+="_align${align}"
 [ -z "$slip" ] || suffix+="_slip${slip}"
-[ -z "$align$slip" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM and SLIP are settings of the operators (SOURCE=operator)" >&2; exit 2; }
+[ -z "$retry" ] || suffix+="_retry${retry}"
+[ -z "$align$slip$retry" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM, SLIP and RETRY_MM are settings of the operators (SOURCE=operator)" >&2; exit 2; }
 mkdir -p logs
 for task in ${tasks[@]}; do
   tag="${task}_${source_kind}${suffix}"
   if [ "$source_kind" = operator ]; then
     raw="datasets/raw/${task}_operator_haptics${suffix}"
-    collect_args=(--source operator --haptics on ${align:+--align-tolerance-mm "$align"} ${slip:+--push-slip-drop "$slip"})
+    collect_args=(--source operator --haptics on ${align:+--align-tolerance-mm "$align"} ${slip:+--push-slip-drop "$slip"}
+                  ${retry:+--retry-align-tolerance-mm "$retry"})
   else
     raw="datasets/raw/${task}_${source_kind}${suffix}"
     collect_args=(--source "$source_kind")

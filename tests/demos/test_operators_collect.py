@@ -334,6 +334,8 @@ def test_an_operator_that_feels_the_tube_slip_stops_the_jammed_push(tmp_path, ca
     capped["steps"] = 380  # past the jam of seed 3 at a 4 mm line-up (the push starts about 14 s in)
     from vihateleop_envs.tasks.peg_in_hole import HOLE_DEPTH_M, HOLE_FLOOR_M, TUBE_HALF_LENGTH_M
 
+    rim_m = HOLE_FLOOR_M + HOLE_DEPTH_M
+
     def events(folder, name):
         return [e for e in read_episode(episode_path(folder, 0)).meta["operator_events"] if e["event"] == name]
 
@@ -352,10 +354,30 @@ def test_an_operator_that_feels_the_tube_slip_stops_the_jammed_push(tmp_path, ca
     k = int(round(slip["t_s"] / episode.meta["control_dt_s"]))
     carried = int(round((slip["t_s"] - 3.0) / episode.meta["control_dt_s"]))
     assert pinch_above_tube_m[carried] - pinch_above_tube_m[k] > 0.005  # the fingers did slide down the stuck tube
-    bottom_m = state[k, 5] - TUBE_HALF_LENGTH_M
-    assert abs(bottom_m - (HOLE_FLOOR_M + HOLE_DEPTH_M)) < 0.012
+    assert abs(state[k, 5] - TUBE_HALF_LENGTH_M - rim_m) < 0.012
     assert not events(tmp_path / "blind", "slip_felt")  # haptics off: nothing is felt, the look decides
+
+    # after a jam, a line-up to 0.8 mm (retry_align_tolerance_m) takes longer than another 5 mm one
+    capped["steps"] = 440
+
+    def back_in_s(folder) -> float:
+        """From the felt slip to the tube's bottom going below the rim again, once lifted above it, s."""
+        episode = read_episode(episode_path(folder, 0))
+        [slip] = [e for e in episode.meta["operator_events"] if e["event"] == "slip_felt"]
+        bottom_m = episode.arrays["observation.privileged_state"][:, 5] - TUBE_HALF_LENGTH_M
+        k = int(round(slip["t_s"] / episode.meta["control_dt_s"]))
+        up = k + np.flatnonzero(bottom_m[k:] > rim_m + 0.0005)[0]
+        return float((up + np.flatnonzero(bottom_m[up:] < rim_m - 0.001)[0] - k) * episode.meta["control_dt_s"])
+
+    kwargs = dict(seed=0, source="operator", progress=False, hole_align_tolerance_m=0.005, push_slip_drop=0.25)
+    careful = collect("PegInHole", 1, tmp_path / "careful", retry_align_tolerance_m=0.0008, **kwargs)
+    coarse = collect("PegInHole", 1, tmp_path / "coarse", **kwargs)
+    assert careful["retry_align_tolerance_m"] == 0.0008 and "retry_align_tolerance_m" not in coarse
+    assert careful["successes"] == coarse["successes"] == 1
+    assert back_in_s(tmp_path / "careful") > back_in_s(tmp_path / "coarse") + 1.5
     with pytest.raises(ConfigError, match="push-slip-drop must lie in"):
         collect("PegInHole", 1, tmp_path / "x", source="operator", progress=False, push_slip_drop=1.5)
+    with pytest.raises(ConfigError, match="retry-align-tolerance-mm must lie in"):
+        collect("PegInHole", 1, tmp_path / "x", source="operator", progress=False, retry_align_tolerance_m=0.05)
     with pytest.raises(ConfigError, match="settings of the operator source"):
         collect("PegInHole", 1, tmp_path / "y", source="expert", progress=False, push_slip_drop=0.25)

@@ -3,7 +3,7 @@
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
         [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--align-tolerance-mm 2.5] \\
-        [--push-slip-drop 0.25] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--push-slip-drop 0.25] [--retry-align-tolerance-mm 0.8] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -36,7 +36,8 @@ pinch's compliance, demonstrations whose push does not wait for sub-millimetre c
 `--push-slip-drop F` has the PegInHole operators (haptics on) stop a push where they feel the tube
 slip in the pinch, the index's felt duty dropping by the share F (`OperatorConfig.push_slip_drop`;
 a jammed tube stays put while the fingers slide down it), then lift, line up and push again:
-demonstrations whose reaction to a jammed push comes from touch, not from a look afterwards.
+demonstrations whose reaction to a jammed push comes from touch, not from a look afterwards;
+`--retry-align-tolerance-mm T` has them line up again that closely after a jam.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -77,7 +78,8 @@ from vihateleop_envs.files import write_bytes_atomic, write_text_atomic
 logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
-OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m", "push_slip_drop")
+OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m", "push_slip_drop",
+                      "retry_align_tolerance_m")
 """The `OperatorConfig` fields a collection may set."""
 
 
@@ -165,7 +167,7 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
                        approach_offset_m: float | None = None, place_height_spread_m: float = 0.0,
                        haptic_events: float = 0.0, hole_align_tolerance_m: float | None = None,
-                       push_slip_drop: float = 0.0) -> dict[str, Any]:  # fmt: skip
+                       push_slip_drop: float = 0.0, retry_align_tolerance_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -209,10 +211,15 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             raise ConfigError(f"--push-slip-drop must lie in [0, 1) (a share of the felt duty), got {push_slip_drop:g}")
         if push_slip_drop > 0:  # absent at 0
             config["push_slip_drop"] = float(push_slip_drop)
+        if retry_align_tolerance_m:  # absent at 0 (as closely as the first line-up)
+            if not (math.isfinite(retry_align_tolerance_m) and 0.0002 <= retry_align_tolerance_m <= 0.01):
+                raise ConfigError(f"--retry-align-tolerance-mm must lie in [0.2, 10], got {retry_align_tolerance_m * 1e3:g}")
+            config["retry_align_tolerance_m"] = float(retry_align_tolerance_m)
     elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
-          or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None or push_slip_drop):
+          or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None or push_slip_drop
+          or retry_align_tolerance_m):
         raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread, haptic events, "
-                          "align tolerance and push slip drop are settings of the operator source (--source operator)")  # fmt: skip
+                          "align tolerances and push slip drop are settings of the operator source (--source operator)")  # fmt: skip
     return config
 
 
@@ -221,20 +228,21 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             address: str | None = None, perturbation: PerturbationConfig | None = None,
             grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
             place_height_spread_m: float = 0.0, haptic_events: float = 0.0,
-            hole_align_tolerance_m: float | None = None, push_slip_drop: float = 0.0) -> dict[str, Any]:  # fmt: skip
+            hole_align_tolerance_m: float | None = None, push_slip_drop: float = 0.0,
+            retry_align_tolerance_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
     (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
     `approach_offset_m` (default None, the `OperatorConfig` default), `place_height_spread_m`
     (default 0), `haptic_events` (default 0: the paper's haptic mapping; else the share of
     the duty given to contact events, `HapticsConfig.transient_share`) and
-    `hole_align_tolerance_m` (default None, the `OperatorConfig` default) and `push_slip_drop`
-    (default 0, `OperatorConfig.push_slip_drop`) are operator settings.
+    `hole_align_tolerance_m` (default None, the `OperatorConfig` default), `push_slip_drop` and
+    `retry_align_tolerance_m` (default 0, the `OperatorConfig` fields) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
                                 grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events,
-                                hole_align_tolerance_m, push_slip_drop)  # fmt: skip
+                                hole_align_tolerance_m, push_slip_drop, retry_align_tolerance_m)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -274,6 +282,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", hole align tolerance {1000 * config['hole_align_tolerance_m']:g} mm"
     if "push_slip_drop" in config:
         label += f", push slip drop {config['push_slip_drop']:g}"
+    if "retry_align_tolerance_m" in config:
+        label += f", retry align tolerance {1000 * config['retry_align_tolerance_m']:g} mm"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
     extra = ((haptics, parallel, perturbation if "perturbation" in config else None, overrides, config.get("haptic_events", 0.0))
@@ -338,6 +348,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="operator, haptics on: stop a push into a hole where the held object is felt slipping in the "
                              "pinch (the pinching finger's felt duty drops by this share), lift, line up, push again "
                              "(PegInHole; default 0: push the whole way, then look)")  # fmt: skip
+    parser.add_argument("--retry-align-tolerance-mm", type=float, default=0.0,
+                        help="operator: after a jammed push, line the object up again this closely (PegInHole; default: "
+                             "as closely as the first time, --align-tolerance-mm)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -355,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
                           approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
                           place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events,
                           hole_align_tolerance_m=None if args.align_tolerance_mm is None else args.align_tolerance_mm / 1000,
-                          push_slip_drop=args.push_slip_drop)  # fmt: skip
+                          push_slip_drop=args.push_slip_drop, retry_align_tolerance_m=args.retry_align_tolerance_mm / 1000)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

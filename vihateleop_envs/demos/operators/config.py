@@ -80,7 +80,10 @@ class OperatorConfig:
     in its fingers: the pinching finger's felt duty over the last 0.2 s falls by this share
     against 0.5-0.2 s before, as it does when a jammed tube stays put and the fingers slide down
     it; then it lifts, lines up and pushes again; 0, the default, never: it pushes the whole way
-    and looks; a choice, for demonstrations in which the reaction to a jammed push is felt).
+    and looks; a choice, for demonstrations in which the reaction to a jammed push is felt);
+    retry_align_tolerance_m (how closely it lines the object up again after a jammed push; 0,
+    the default, as closely as the first time; a choice: an operator who pushed after a coarse
+    line-up and jammed looks more carefully).
     Tracker: wrist_start_m (the right wrist at engagement in the tracker frame; the left one
     mirrored in y), wrist_start_jitter_m.
     """
@@ -136,6 +139,7 @@ class OperatorConfig:
     landing_rise: float = 0.4
     hole_align_tolerance_m: float = 0.0008
     push_slip_drop: float = 0.0
+    retry_align_tolerance_m: float = 0.0
 
     wrist_start_m: tuple[float, float, float] = (0.30, -0.20, 1.00)
     wrist_start_jitter_m: float = 0.03

@@ -24,7 +24,8 @@ class PegInHoleOperator(SyntheticOperator):
     bottom up with the hole by eye (small corrective moves), lower to the rim, check again,
     push it in, let go, retreat, go home. A push that leaves the tube seen short of half the set
     depth (or, with `push_slip_drop`, one stopped where the tube is felt slipping in the pinch)
-    is followed by a lift, a new line-up and another push."""
+    is followed by a lift, a new line-up (to `retry_align_tolerance_m` where that is set) and
+    another push."""
 
     task = "PegInHole"
     watched = ("tube",)
@@ -36,9 +37,9 @@ class PegInHoleOperator(SyntheticOperator):
         pos, R = self.view.pose("tube")
         return pos - R[:, 2] * peg_in_hole.TUBE_HALF_LENGTH_M
 
-    def _align(self, hole: np.ndarray) -> Steps:
+    def _align(self, hole: np.ndarray, tolerance_m: float) -> Steps:
         """Look, then turn the hand to stand the tube upright and shift it over the hole; again
-        until it looks right (within `hole_align_tolerance_m`; or `MAX_ALIGN_MOVES` moves)."""
+        until it looks right (within `tolerance_m`; or `MAX_ALIGN_MOVES` moves)."""
         c = self.config
         hand = self.hands["right"]
         for _ in range(self.MAX_ALIGN_MOVES):
@@ -47,13 +48,13 @@ class PegInHoleOperator(SyntheticOperator):
             axis = R_tube[:, 2] * np.sign(R_tube[2, 2])
             tilt = float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
             error = np.append(hole[:2] - self._bottom()[:2], 0.0)
-            if np.linalg.norm(error) < c.hole_align_tolerance_m and tilt < self.MAX_TILT_RAD:
+            if np.linalg.norm(error) < tolerance_m and tilt < self.MAX_TILT_RAD:
                 return
             R = hand.R_flange
             if tilt >= self.MAX_TILT_RAD:
                 turn = np.cross(axis, [0.0, 0.0, 1.0])
                 R = rotvec_to_mat(c.correction_gain * tilt * turn / np.linalg.norm(turn)) @ R
-            yield from self.move("right", centre=hand.centre_m + c.correction_gain * error, R=R, precision_m=c.hole_align_tolerance_m,
+            yield from self.move("right", centre=hand.centre_m + c.correction_gain * error, R=R, precision_m=tolerance_m,
                                  max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
         self.log("align_unfinished", error_mm=float(np.linalg.norm(hole[:2] - self._bottom()[:2]) * 1e3))
 
@@ -88,11 +89,12 @@ class PegInHoleOperator(SyntheticOperator):
         offset = self._bottom() - hand.centre_m
         yield from self.move("right", centre=hole + [0.0, 0.0, 0.03] - offset, precision_m=0.003, max_speed_m_s=c.carry_speed_m_s)
         yield from self.wait(0.3)
-        yield from self._align(hole)
+        tolerance_m = c.hole_align_tolerance_m
+        yield from self._align(hole, tolerance_m)
         for attempt in range(1, self.PUSH_ATTEMPTS + 1):
             drop = self._bottom()[2] - (hole[2] + 0.002)
             yield from self.move("right", centre=hand.centre_m - [0.0, 0.0, drop], precision_m=0.002, max_speed_m_s=c.fine_speed_m_s)
-            yield from self._align(hole)
+            yield from self._align(hole, tolerance_m)
             depth_goal = hole[2] - peg_in_hole.SET_DEPTH_M - 0.004
             yield from self._push(self._bottom()[2] - depth_goal)
             yield from self.wait(c.visual_delay_s + 0.1)
@@ -101,7 +103,8 @@ class PegInHoleOperator(SyntheticOperator):
             self.log("insertion_stuck", attempt=attempt, bottom_above_rim_mm=float((self._bottom()[2] - hole[2]) * 1e3))
             yield from self.move("right", centre=hand.centre_m + [0.0, 0.0, 0.01 + max(0.0, self._bottom()[2] - hole[2])],
                                  max_speed_m_s=c.fine_speed_m_s)  # fmt: skip
-            yield from self._align(hole)
+            tolerance_m = c.retry_align_tolerance_m or tolerance_m  # more carefully, once jammed
+            yield from self._align(hole, tolerance_m)
         yield from self.open_to("right", hand.shape.spec.release_m)
         yield from self.wait(0.3)
         yield from self.move("right", centre=hand.centre_m + [0.0, 0.0, 0.1], max_speed_m_s=c.carry_speed_m_s)
