@@ -46,13 +46,17 @@ class GraspSkills:
         hand = self.hands[side]
         yield from self.move(side, centre=centre, R=R, aperture_m=hand.shape.spec.closed_m, preshape=1.0)
 
+    def pinching(self, side: str) -> list[int]:
+        """The pinching fingers of `side`'s grasp as columns of the thumb, index, middle order
+        that duties and fingertip gaps share (the thumb is column 0)."""
+        return [1 + ("if", "mf").index(f) for f in self.hands[side].shape.spec.fingers]
+
     def touching(self, side: str) -> bool:
         """Contact felt (haptics on only): thumb and a pinching finger above the threshold."""
         if self.feedback is None:
             return False
         duty = self.feedback.felt(side, self.haptic_delay_steps)
-        used = [1 + ("if", "mf").index(f) for f in self.hands[side].shape.spec.fingers]
-        return bool(duty[0] >= self.config.contact_duty and duty[used].max() >= self.config.contact_duty)
+        return bool(duty[0] >= self.config.contact_duty and duty[self.pinching(side)].max() >= self.config.contact_duty)
 
     def feels_events(self) -> bool:
         """Whether this operator can feel contact made through a held object: haptics on, and a
@@ -97,9 +101,8 @@ class GraspSkills:
     def sees_contact(self, side: str, obj: str) -> bool:
         """Contact seen: the thumb's and a pinching finger's gaps to `obj` look closed."""
         gaps = self.view.gaps(side, obj)
-        used = [1 + ("if", "mf").index(f) for f in self.hands[side].shape.spec.fingers]
         threshold = self.config.seen_contact_gap_m
-        return bool(gaps[0] <= threshold and gaps[used].min() <= threshold)
+        return bool(gaps[0] <= threshold and gaps[self.pinching(side)].min() <= threshold)
 
     def close_on(self, side: str, obj: str, seen_width_m: float, squeeze_m: float | None = None) -> Steps:
         """Close the hand on `obj` (judged `seen_width_m` wide) until contact is perceived -- felt

@@ -69,7 +69,7 @@ class PegInHoleOperator(SyntheticOperator):
         if self.feedback is None or c.push_slip_drop <= 0:
             yield from push
             return
-        index = 1 + ("if", "mf").index(hand.shape.spec.fingers[0])
+        index = self.pinching("right")[0]
         for _ in push:
             if self.touching("right") and self.felt_change("right")[index] < -c.push_slip_drop:
                 self.log("slip_felt", bottom_above_rim_mm=float((self._bottom()[2] - self.env.rim_z_m) * 1e3))
