@@ -27,6 +27,9 @@ LATCHED_CENTROIDS = "observation.point_cloud.latched_centroids"
 GRASP_TAXELS = "observation.tactile_points.grasp"
 """The taxels (M, 4) of the moment the episode's first grasp settled, zeros before (`grasp_memory`):
 the data loader computes them from the episode's taxels so far, the policy keeps them at rollout."""
+LAGGED_TAXELS = "observation.tactile_points.lagged"
+"""The taxels (M, 4) of `contact_change_steps` steps back, the episode's first while it is younger
+(`contact_change`): a per-frame column for the data loader, a short history at rollout."""
 ACTION = "action"
 MODALITIES = ("visual_tactile", "vision")
 TACTILE_ENCODINGS = ("cloud", "contact", "cloud+contact")
@@ -90,6 +93,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         grasp_memory_threshold_mm, grasp_memory_min_pads, grasp_memory_settle_steps: the grasp
             counts as settled once `min_pads` pads have each summed at least `threshold_mm` of
             deformation for `settle_steps` consecutive steps (`grasp_memory.GraspRule`).
+        contact_change_steps: 0 (off), or the contact branch also reads how each pad's touch
+            changed over the last this many steps (`contact_change.py`: the contact centroid's
+            motion over `contact_change_scale_m`, m, and the relative change of the summed
+            deformation), which one observation step does not show: a jammed tube slipping in
+            the pinch. Needs the contact features and one observation step.
         touch_dropout: training only: the probability that a sample's pads read no deformation
             (all its taxels and observation steps, as `evaluate.py --touch-off` does at rollout;
             the taxels keep their positions). Modality dropout, meant to keep a policy from
@@ -237,6 +245,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     grasp_memory_settle_steps: int = 10
     grasp_memory_relative: bool = False
     grasp_memory_scale_m: float = 0.1
+    contact_change_steps: int = 0
+    contact_change_scale_m: float = 0.01
     tactile_pool: int = 1
     tactile_grid: tuple[int, int, int] | None = None
 
@@ -335,6 +345,17 @@ class ViTacDiffusionConfig(PreTrainedConfig):
             GraspRule(self.grasp_memory_threshold_mm, self.grasp_memory_min_pads, self.grasp_memory_settle_steps)  # validates it
             if not self.grasp_memory_scale_m > 0:
                 raise ValueError(f"grasp_memory_scale_m must be > 0, got {self.grasp_memory_scale_m}")
+        if self.contact_change_steps:
+            if self.contact_change_steps < 0:
+                raise ValueError(f"contact_change_steps must be >= 0 (0: off), got {self.contact_change_steps}")
+            if self.uses_tactile and not self.uses_contact_features:
+                raise ValueError(f"contact_change is read through the contact features: it needs a tactile_encoding with 'contact', "
+                                 f"not {self.tactile_encoding!r}")  # fmt: skip
+            if self.n_obs_steps != 1:
+                raise ValueError(f"contact_change_steps is for one observation step (with more the policy sees the change), "
+                                 f"got n_obs_steps {self.n_obs_steps}")  # fmt: skip
+            if not self.contact_change_scale_m > 0:
+                raise ValueError(f"contact_change_scale_m must be > 0, got {self.contact_change_scale_m}")
         if self.hand_frame_mapping not in ("linear", "tanh"):
             raise ValueError(f"hand_frame_mapping must be 'linear' or 'tanh', got {self.hand_frame_mapping!r}")
         if self.hand_frame_scale_m <= 0:
@@ -376,6 +397,10 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     @property
     def uses_grasp_memory(self) -> bool:
         return self.grasp_memory and self.uses_contact_features
+
+    @property
+    def uses_contact_change(self) -> bool:
+        return self.contact_change_steps > 0 and self.uses_contact_features
 
     @property
     def grasp_rule(self) -> GraspRule | None:
@@ -420,9 +445,11 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     @property
     def batch_keys(self) -> tuple[str, ...]:
         """What a training batch must hold besides the action: the inputs, with `scene_context` the
-        episode's first cloud (and its colours), with `grasp_memory` the grasp's taxels."""
+        episode's first cloud (and its colours), with `grasp_memory` the grasp's taxels, with
+        `contact_change_steps` the lagged taxels."""
         scene = tuple(f"{k}.episode_start" for k in self.cloud_keys) if self.scene_context else ()
-        return self.required_inputs + scene + ((GRASP_TAXELS,) if self.uses_grasp_memory else ())
+        memory = ((GRASP_TAXELS,) if self.uses_grasp_memory else ()) + ((LAGGED_TAXELS,) if self.uses_contact_change else ())
+        return self.required_inputs + scene + memory
 
     @property
     def observation_delta_indices(self) -> list[int]:

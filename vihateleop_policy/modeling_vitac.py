@@ -10,6 +10,7 @@ job) and raw point clouds in metres:
     observation.point_cloud_rgb (B, n_obs_steps, N, 3)   with point_colour only
     observation.tactile_points  (B, n_obs_steps, M, 4)   visual-tactile only
     observation.tactile_points.grasp (B, M, 4)         with grasp_memory only
+    observation.tactile_points.lagged (B, M, 4)        with contact_change_steps only
     action                      (B, horizon, A)           training only
 """
 
@@ -25,12 +26,13 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from vihateleop_policy.configuration_vitac import (
-    ACTION, ENV_STATE, GRASP_TAXELS, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
+    ACTION, ENV_STATE, GRASP_TAXELS, LAGGED_TAXELS, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig,
 )  # fmt: skip
 from vihateleop_policy.encoder import (
     COLOUR_FEATURES, CONTACT_FEATURES, CONTACT_MOMENT_FEATURES, CONTACT_OFFSET_FEATURES, HAND_FRAME_FEATURES, POINT_FEATURES,
     ContactEncoder, PointEncoder, StateEncoder, contact_features, fuse_points, hand_centre, pool_taxels,
 )  # fmt: skip
+from vihateleop_policy.contact_change import CONTACT_CHANGE_FEATURES, TaxelHistory, contact_change
 from vihateleop_policy.grasp_memory import GRASP_DISPLACEMENT_FEATURES, GraspLatch, grasp_displacement
 from vihateleop_policy.unet import ConditionalUnet1D
 
@@ -52,6 +54,7 @@ class ViTacDiffusionModel(nn.Module):
             per_pad += CONTACT_MOMENT_FEATURES if config.contact_moments else 0
             if config.uses_grasp_memory:  # the grasp's contact features, or the displacements since it, beside the current ones
                 per_pad += GRASP_DISPLACEMENT_FEATURES if config.grasp_memory_relative else per_pad
+            per_pad += CONTACT_CHANGE_FEATURES if config.uses_contact_change else 0
             self.contact_encoder = ContactEncoder(config.tactile_grid[0], config.contact_feature_dim, per_pad)
             step_dim += config.contact_feature_dim + (config.tactile_grid[0] * per_pad if config.contact_passthrough else 0)
         cond_dim = config.n_obs_steps * step_dim + (config.point_feature_dim if config.scene_context else 0)
@@ -95,22 +98,28 @@ class ViTacDiffusionModel(nn.Module):
     def _denoiser(self, batch_size: int):
         return self._traced_unet if self._traced_unet is not None and batch_size == self._traced_batch else self.unet
 
-    def contact_branch(self, taxels: Tensor, grasp: Tensor | None = None) -> Tensor:
+    def contact_branch(self, taxels: Tensor, grasp: Tensor | None = None, lagged: Tensor | None = None) -> Tensor:
         """(B, P*H*W, 4) taxels -> (B, D) the contact branch's output: its MLP over the per-pad
         contact features (`encoder.contact_features`; with `grasp_memory` those of the grasp's
-        taxels `grasp` (B, P*H*W, 4) beside them), and with `contact_passthrough` the features too."""
+        taxels `grasp` (B, P*H*W, 4) beside them, with `contact_change_steps` the change since the
+        lagged taxels `lagged` (B, P*H*W, 4), `contact_change.contact_change`), and with
+        `contact_passthrough` the features too."""
         c = self.config
 
         def features(points: Tensor) -> Tensor:
             return contact_features(points, c.tactile_grid, self.workspace_min, self.workspace_max, c.deformation_full_scale_mm,
                                     c.contact_threshold_mm, offset_scale_mm=c.contact_offset_scale_mm, moments=c.contact_moments)  # fmt: skip
 
-        contacts = features(taxels)
+        now = contacts = features(taxels)
         if c.uses_grasp_memory:
             remembered = features(grasp)
             if c.grasp_memory_relative:
-                remembered = grasp_displacement(contacts, remembered, grasp, self.workspace_min, self.workspace_max, c.grasp_memory_scale_m)
+                remembered = grasp_displacement(now, remembered, grasp, self.workspace_min, self.workspace_max, c.grasp_memory_scale_m)
             contacts = torch.cat([contacts, remembered], dim=-1)
+        if c.uses_contact_change:
+            change = contact_change(now, features(lagged), taxels, lagged, c.tactile_grid, self.workspace_min, self.workspace_max,
+                                    c.contact_change_scale_m)  # fmt: skip
+            contacts = torch.cat([contacts, change], dim=-1)
         encoded = self.contact_encoder(contacts)
         return torch.cat([encoded, contacts.flatten(1)], dim=-1) if c.contact_passthrough else encoded
 
@@ -145,7 +154,8 @@ class ViTacDiffusionModel(nn.Module):
         parts = [self.point_encoder(points), self.state_encoder(state)]
         if c.uses_contact_features:
             grasp = batch[GRASP_TAXELS].repeat_interleave(T, dim=0) if c.uses_grasp_memory else None  # one memory per window
-            parts.append(self.contact_branch(taxels, grasp))
+            lagged = batch[LAGGED_TAXELS] if c.uses_contact_change else None  # one observation step: the current frame's
+            parts.append(self.contact_branch(taxels, grasp, lagged))
         features = torch.cat(parts, dim=-1).reshape(B, -1)
         if c.scene_context:
             scene_rgb = batch[SCENE_RGB][:, : c.num_visual_points] if c.point_colour else None
@@ -174,8 +184,8 @@ class ViTacDiffusionModel(nn.Module):
         return loss[valid].mean()  # the mean over real targets only, not diluted by the padded ones
 
     def _drop_touch(self, batch: dict[str, Tensor], generator: torch.Generator | None) -> dict[str, Tensor]:
-        """The batch with each sample's deformation zeroed with probability `touch_dropout` (and its
-        grasp memory emptied: without touch no grasp is felt to settle)."""
+        """The batch with each sample's deformation zeroed with probability `touch_dropout` (its
+        lagged taxels' too, and its grasp memory emptied: without touch no grasp is felt to settle)."""
         taxels = batch[TACTILE_POINTS]
         keep = torch.rand(taxels.shape[0], generator=generator, device=taxels.device) >= self.config.touch_dropout
         taxels = taxels.clone()
@@ -183,6 +193,10 @@ class ViTacDiffusionModel(nn.Module):
         dropped = {TACTILE_POINTS: taxels}
         if self.config.uses_grasp_memory:
             dropped[GRASP_TAXELS] = batch[GRASP_TAXELS] * keep.to(taxels.dtype).view(-1, 1, 1)
+        if self.config.uses_contact_change:
+            lagged = batch[LAGGED_TAXELS].clone()
+            lagged[..., 3] *= keep.to(lagged.dtype).view(-1, 1)
+            dropped[LAGGED_TAXELS] = lagged
         return {**batch, **dropped}
 
     @torch.no_grad()
@@ -235,6 +249,8 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         rule = self.config.grasp_rule
         self._grasp = GraspLatch(rule, self.config.tactile_grid[0]) if rule is not None else None
         self._grasp_memory: Tensor | None = None
+        self._history = TaxelHistory(self.config.contact_change_steps) if self.config.uses_contact_change else None
+        self._lagged: Tensor | None = None
 
     def _stacked_observations(self) -> dict[str, Tensor]:
         out = {key: torch.stack(list(self._queues[key]), dim=1) for key in self.observation_keys}
@@ -242,6 +258,8 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
             out.update(self._scene)
         if self._grasp is not None:
             out[GRASP_TAXELS] = self._grasp_memory
+        if self._history is not None:
+            out[LAGGED_TAXELS] = self._lagged
         return out
 
     @torch.no_grad()
@@ -268,6 +286,8 @@ class ViTacDiffusionPolicy(PreTrainedPolicy):
         if self._grasp is not None:  # every observation, as the data loader's column
             taxels = batch[TACTILE_POINTS]
             self._grasp_memory = torch.from_numpy(self._grasp.update(taxels.detach().cpu().numpy())).to(taxels)
+        if self._history is not None:
+            self._lagged = self._history.update(batch[TACTILE_POINTS])
         for key in self.observation_keys:
             queue = self._queues[key]
             if not queue:

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vihateleop_policy.configuration_vitac import ENV_STATE, GRASP_TAXELS, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS
+from vihateleop_policy.configuration_vitac import ENV_STATE, GRASP_TAXELS, LAGGED_TAXELS, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS
 
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
 PAD_HALF_LENGTH_MM = 12.0
@@ -141,7 +141,7 @@ def encoder_features(policy, preprocessor, batch: dict[str, torch.Tensor]) -> di
     out = {"point_encoder": model.point_encoder(points), "state_encoder": model.state_encoder(state),
            "condition": model.encode(batch)}  # fmt: skip
     if c.uses_contact_features:
-        out["contact_encoder"] = model.contact_branch(taxels, batch.get(GRASP_TAXELS))
+        out["contact_encoder"] = model.contact_branch(taxels, batch.get(GRASP_TAXELS), batch.get(LAGGED_TAXELS))
     return {k: v.float().numpy() for k, v in out.items()}
 
 
@@ -194,6 +194,10 @@ def policy_windows(c, dataset: str | Path, keys: tuple[str, ...]):
         from vihateleop_policy.grasp_memory import add_grasp_column
 
         add_grasp_column(data, c)
+    if c.uses_contact_change:
+        from vihateleop_policy.contact_change import add_lagged_column
+
+        add_lagged_column(data, c)
     return data
 
 

@@ -54,6 +54,7 @@ from vihateleop_policy.configuration_vitac import (
 )
 from vihateleop_policy.device import resolve_device
 from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
+from vihateleop_policy.contact_change import add_lagged_column
 from vihateleop_policy.grasp_memory import add_grasp_column
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
     BUDGET_KEYS, EXECUTION_KEYS, OPTIMISER_KEYS, POLICY_KEYS, TRAIN_KEYS, TrainConfig, TrainingError, load_run_config,
@@ -256,6 +257,8 @@ class Trainer:
             self.dataset.add_frame_column(LATCHED_CENTROIDS, latched)
         if self.policy_cfg.uses_grasp_memory:
             add_grasp_column(self.dataset, self.policy_cfg)
+        if self.policy_cfg.uses_contact_change:
+            add_lagged_column(self.dataset, self.policy_cfg)
         if self.anchors is not None:  # positions relative to each window's anchor: statistics of the anchored windows
             stats.update(anchored_statistics(self.dataset, self.train_frames, self.anchors))
         if self.policy_cfg.translation_augment_m > 0:  # the shifted flange positions stay within [-1, 1]
