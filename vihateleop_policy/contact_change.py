@@ -2,10 +2,11 @@
 
 A policy that reads one observation step knows where and how hard the pads touch now, not how
 that is changing. A jammed push is a change: the tube stops while the hand goes on, the pinch
-slides down it and the index loses its bearing (in PegInHole's demonstrations the index's felt
-duty over 0.2 s drops by 25-83% from the 0.3 s before in 8 of 9 jams, by at most 13% in 32 of 41
-clean pushes), the cue the synthetic operators with haptics on stop on (`--push-slip-drop`). The contact branch
-can be given that change beside the current contact features, from the taxels of `k` steps ago.
+slides down it and the index loses its bearing. In PegInHole's demonstrations the index's felt
+duty over 0.2 s drops by 25-83% from the 0.3 s before in 8 of 9 jams, and by at most 13% in 32
+of 41 clean pushes; it is the cue the synthetic operators with haptics on stop on
+(`--push-slip-drop`). The contact branch can be given that change beside the current contact
+features, from the taxels of `k` steps ago.
 
 For pad p with taxel deformations d_{p,i} (mm), summed w_p = sum_i d_{p,i}, and contact centroid
 c_p (m; `encoder.contact_features`, which pulls it to the pad centre without contact):
