@@ -28,7 +28,9 @@ several seeds. Then the comparison treats training runs as the units (`vihateleo
 an exact permutation test over the runs' labels and Welch's t-test on their rates), reports each
 run's rate, the pooled rates and the seed spread, and keeps McNemar's test for the seed pairs.
 Paired runs must have been trained on the same dataset (its fingerprint) and number of steps
-(`check_same_data`; `--allow-different-data` to compare anyway).
+(`check_same_data`; `--allow-different-data` to compare anyway). Comparisons of the same runs on
+other seed blocks (`--seed 2000`, ...) join into one over all their episodes with
+`python -m vihateleop_policy.pooling`.
 """
 
 from __future__ import annotations
@@ -45,9 +47,7 @@ from vihateleop_envs.distributed import check_backend
 from vihateleop_envs.errors import MissingExtraError
 from vihateleop_policy.action_space import joint_targets
 from vihateleop_policy.device import resolve_device
-from vihateleop_policy.report import (
-    MODALITY_LABEL, bar_chart, compare, compare_seeds, machine, markdown_seed_table, markdown_table, seed_bar_chart, write_json,
-)
+from vihateleop_policy.report import machine, write_json, write_pair, write_seed_comparison
 from vihateleop_policy.rollout import (
     EvaluationInterrupted, RolloutSettings, checkpoint_sha1, clip_path, run_episodes, summarise, timestamp,
 )
@@ -202,32 +202,6 @@ def evaluated(run: str, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     return report
 
 
-def write_pair(out: Path, reports: list[dict[str, Any]], args: argparse.Namespace) -> None:
-    """One run per side: McNemar's and Fisher's tests, table V, a bar chart."""
-    test = compare(*reports)
-    labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
-    row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
-    write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
-                                         "first": row["first"], "second": row["second"], "test": test,
-                                         "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
-    (out / "table.md").write_text(markdown_table([row]))
-    bar_chart(out / "success.png", [row])
-    print((out / "table.md").read_text())
-    print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if args.videos else ''})")
-
-
-def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> None:
-    """Several training runs per side: runs as the units (module docstring)."""
-    task = reports[0][0]["task"]
-    labels = [MODALITY_LABEL.get(group[0]["modality"], Path(group[0]["run"]).name) for group in reports]
-    result = compare_seeds(*reports)
-    write_json(out / "comparison.json", {"task": task, "labels": labels, **result, "machine": machine(), "command": " ".join(sys.argv)})
-    (out / "table.md").write_text(markdown_seed_table(task, labels, result))
-    seed_bar_chart(out / "success.png", task, labels, result)
-    print((out / "table.md").read_text())
-    print(f"wrote {out}/ (comparison.json, table.md, success.png)")
-
-
 def evaluate_one(args: argparse.Namespace) -> int:
     """--policy: one run's report at --out."""
     out = Path(args.out)
@@ -293,7 +267,7 @@ def evaluate_comparison(args: argparse.Namespace) -> int:
     _writable(out)
     reports = [[evaluated(run, out, args) for run in group] for group in groups]
     if all(len(group) == 1 for group in reports):
-        write_pair(out, [group[0] for group in reports], args)
+        write_pair(out, [group[0] for group in reports], videos=bool(args.videos))
     else:
         write_seed_comparison(out, reports)
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -201,3 +202,29 @@ def seed_bar_chart(path: Path, task: str, labels: list[str], result: dict[str, A
     save_figure_atomic(fig, path, dpi=130)
     plt.close(fig)
     return path
+
+
+def write_pair(out: Path, reports: list[dict[str, Any]], videos: bool = False) -> None:
+    """One run per side: McNemar's and Fisher's tests, table V, a bar chart."""
+    test = compare(*reports)
+    labels = [MODALITY_LABEL.get(r["modality"], Path(r["run"]).name) for r in reports]
+    row = {"task": reports[0]["task"], "first": reports[0]["summary"], "second": reports[1]["summary"], "labels": labels, "test": test}
+    write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
+                                         "first": row["first"], "second": row["second"], "test": test,
+                                         "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
+    write_text_atomic(out / "table.md", markdown_table([row]))
+    bar_chart(out / "success.png", [row])
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if videos else ''})")
+
+
+def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> None:
+    """Several training runs per side: runs as the units (`compare_seeds`)."""
+    task = reports[0][0]["task"]
+    labels = [MODALITY_LABEL.get(group[0]["modality"], Path(group[0]["run"]).name) for group in reports]
+    result = compare_seeds(*reports)
+    write_json(out / "comparison.json", {"task": task, "labels": labels, **result, "machine": machine(), "command": " ".join(sys.argv)})
+    write_text_atomic(out / "table.md", markdown_seed_table(task, labels, result))
+    seed_bar_chart(out / "success.png", task, labels, result)
+    print((out / "table.md").read_text())
+    print(f"wrote {out}/ (comparison.json, table.md, success.png)")

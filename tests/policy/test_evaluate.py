@@ -159,6 +159,31 @@ def test_compare_writes_the_paired_report(runs, tmp_path, monkeypatch):
     assert evaluate_cli.main(argv) == 0 and len(calls) == 6
 
 
+def test_pooled_seed_blocks_equal_one_evaluation_of_their_union(runs, tmp_path, monkeypatch):
+    import vihateleop_policy.rollout as rollout
+    from vihateleop_policy import pooling
+
+    original = rollout.run_episodes
+    monkeypatch.setattr(evaluate_cli, "run_episodes", lambda *a, **kw: original(*a, **kw, max_steps=15, progress=False))
+    pair = ["--compare", str(runs["vision"]), str(runs["visual_tactile"]), "--workers", "1"]
+    for seed, episodes, out in ((1000, 2, "a"), (1002, 2, "b"), (1000, 4, "union")):
+        assert evaluate_cli.main(pair + ["--seed", str(seed), "--episodes", str(episodes), "--out", str(tmp_path / out)]) == 0
+    assert pooling.main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "pooled")]) == 0
+    for name in ("vision", "visual_tactile"):
+        pooled = json.loads((tmp_path / "pooled" / f"{name}.json").read_text())
+        union = json.loads((tmp_path / "union" / f"{name}.json").read_text())
+        assert pooled["episodes_detail"] == union["episodes_detail"] and pooled["summary"] == union["summary"]
+        assert pooled["seed_blocks"] == [[1000, 1001], [1002, 1003]] and pooled["checkpoint_sha1"] == union["checkpoint_sha1"]
+    pooled, union = (json.loads((tmp_path / f / "comparison.json").read_text()) for f in ("pooled", "union"))
+    assert pooled["test"] == union["test"] and pooled["first"] == union["first"]
+    assert (tmp_path / "pooled" / "table.md").read_text() == (tmp_path / "union" / "table.md").read_text()
+    # the same block twice, or a block of other rollout settings, is refused by name
+    assert pooling.main([str(tmp_path / "a"), str(tmp_path / "union"), "--out", str(tmp_path / "twice")]) == 2
+    assert evaluate_cli.main(pair + ["--seed", "1004", "--episodes", "2", "--blend-steps", "1", "--out", str(tmp_path / "c")]) == 0
+    assert pooling.main([str(tmp_path / "a"), str(tmp_path / "c"), "--out", str(tmp_path / "mixed")]) == 2
+    assert not (tmp_path / "twice").exists() and not (tmp_path / "mixed").exists()
+
+
 def test_compare_over_training_seeds_treats_runs_as_the_units(runs, tmp_path, monkeypatch):
     import vihateleop_policy.rollout as rollout
 
