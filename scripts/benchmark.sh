@@ -5,6 +5,7 @@
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
 #   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>  ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>
+#   CONFIRM=<seed> (e.g. 2000: the comparison again on EPISODES other episodes, and pooled over both)
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
 # run and results names with it, e.g. results/benchmark/FruitPlace_operator_100; ALIGN_MM=2.5 has the
 # PegInHole operators line the tube up only that finely, vihateleop-collect --align-tolerance-mm, and
@@ -26,7 +27,10 @@
 # episodes (seeds 5000-5019) in curves/, of the first seed whose training runs are on this machine (a
 # fresh machine that skipped the committed seeds has only the later ones: curves_s<seed>/); VIDEOS rollout videos of each
 # first-seed policy (their own short evaluation, since rendering the visual meshes costs more than the
-# simulation). POST=0 stops after the seeds' reports. BACKEND=ray evaluates on a private local Ray
+# simulation). CONFIRM=2000 scores every policy on EPISODES more episodes (seeds 2000..) too, compares
+# them there (seeds2000/) and over both blocks (both_sets/, vihateleop_policy.pooling): one block
+# of 100 gives a run's rate a +-10-point interval, and a lead found on it should hold on another.
+# POST=0 stops after the seeds' reports. BACKEND=ray evaluates on a private local Ray
 # instance with 2 CPUs (a batch of one per episode: 1.33x the local backend's episodes/s on two
 # cores, the episodes of one local worker; README "Benchmarks"); reports made with the other
 # backend are made again. VARIANT names a recipe variant (with CONFIG): the same demonstrations, its
@@ -42,6 +46,7 @@ episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
 post="${POST:-1}"
+confirm="${CONFIRM:-}"
 source_kind="${SOURCE:-operator}"
 backend=(--backend "${BACKEND:-local}")
 demos="${DEMOS:-50}"
@@ -99,6 +104,12 @@ for task in ${tasks[@]}; do
   join() { local IFS=,; echo "$*"; }
   .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
     --episodes "$episodes" --seed 1000 --workers 2 "${blend[@]}" "${backend[@]}" --out "$results"
+  if [ -n "$confirm" ]; then  # the same policies on another block of episodes, then over both blocks
+    .venv/bin/python evaluate.py --compare "$(join "${vision[@]}")" "$(join "${tactile[@]}")" \
+      --episodes "$episodes" --seed "$confirm" --workers 2 "${blend[@]}" "${backend[@]}" --out "$results/seeds${confirm}"
+    .venv/bin/python -m vihateleop_policy.pooling "$results" "$results/seeds${confirm}" --out "$results/both_sets"
+    .venv/bin/python -m vihateleop_policy.outcomes "$results/both_sets" > /dev/null
+  fi
   if [ "$touch_off" = 1 ]; then  # the visual-tactile policy's own ablation: its pads read no deformation
     ablation="$results/ablation/visual_tactile_s${seeds[0]}_touch_off.json"
     .venv/bin/python evaluate.py --policy "$results/policies/visual_tactile_s${seeds[0]}" --touch-off --episodes "$episodes" \
