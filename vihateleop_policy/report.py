@@ -117,7 +117,7 @@ def markdown_seed_table(task: str, labels: list[str], result: dict[str, Any]) ->
         "The permutation test treats training runs as the units (labels permuted over all assignments; the shared episode",
         "seeds cancel episode difficulty); its smallest attainable p is given beside it. Welch's t-test on the per-run rates",
         "is the parametric check. The bootstrap interval resamples runs, then the shared episode seeds (both sources of",
-        "variance; optimistic with three runs). Per-seed pairs (McNemar, exact): "
+        "variance; optimistic with few runs). Per-seed pairs (McNemar, exact): "
         + ", ".join(f"{t['mcnemar_exact_p']:.3g}" for t in result["paired_single_runs"]) + ".",
     ]
     return "\n".join(lines) + "\n"
