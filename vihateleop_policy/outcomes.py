@@ -34,7 +34,7 @@ from typing import Any
 from vihateleop_envs.episode import Milestone
 from vihateleop_envs.files import save_figure_atomic, write_text_atomic
 from vihateleop_envs.tasks import task_class
-from vihateleop_policy.report import write_json
+from vihateleop_policy.report import load_comparison, write_json
 
 SUCCESS = "success"
 
@@ -80,18 +80,6 @@ def markdown_crosstab(table: Counter[tuple[str, str]], labels: tuple[str, str]) 
     totals = [sum(table.get((row, column), 0) for row in rows) for column in columns]
     lines.append("| total | " + " | ".join(map(str, totals)) + f" | {sum(totals)} |")
     return "\n".join(lines)
-
-
-def load_comparison(folder: Path) -> tuple[list[str], list[list[dict[str, Any]]]]:
-    """(side labels, reports per side) of the comparison in `folder`."""
-    path = folder / "comparison.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{folder} holds no comparison.json; run evaluate.py --compare ... --out {folder} first")
-    comparison = json.loads(path.read_text())
-    # a comparison of training runs lists each side's runs; a single pair (evaluate.py's write_pair) one run per side
-    runs = [side if isinstance(side, list) else [side] for side in comparison["runs"]]
-    sides = [[json.loads((folder / f"{Path(run).name}.json").read_text()) for run in side] for side in runs]
-    return comparison["labels"], sides
 
 
 def analyse(folder: Path, extra: list[Path] = ()) -> dict[str, Any]:

@@ -19,13 +19,12 @@ another, and the pooled figure is the one with the narrower interval.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
 from vihateleop_envs.episode import summarise
-from vihateleop_policy.report import write_json, write_pair, write_seed_comparison
+from vihateleop_policy.report import load_comparison, write_json, write_pair, write_seed_comparison
 
 # Report fields that must agree for episodes of one run to be pooled: what was rolled out, and how.
 SAME_POLICY_AND_ROLLOUT = ("checkpoint_sha1", "task", "modality", "inference_steps", "action_steps", "blend_steps",
@@ -68,35 +67,16 @@ def pool_reports(reports: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def load_folder(folder: Path) -> tuple[list[list[str]], dict[str, dict[str, Any]]]:
-    """A `--compare` folder's runs per side and its reports by run name."""
-    path = folder / "comparison.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{folder} holds no comparison.json; it is not a folder evaluate.py --compare wrote")
-    runs = json.loads(path.read_text())["runs"]
-    sides = [side if isinstance(side, list) else [side] for side in runs]  # a single pair stores one run a side
-    reports = {}
-    for run in (run for side in sides for run in side):
-        report_path = folder / f"{Path(run).name}.json"
-        try:
-            reports[Path(run).name] = json.loads(report_path.read_text())
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{folder}'s comparison names {run}, but {report_path} is missing") from None
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{report_path} is not valid JSON ({err}); evaluate the run again") from None
-    return sides, reports
-
-
 def pool_folders(folders: list[Path]) -> list[list[dict[str, Any]]]:
     """The pooled reports, per side, of comparisons of the same runs on different seed blocks."""
     if len(folders) < 2:
         raise ValueError(f"pooling needs at least two comparison folders, got {len(folders)}")
-    loaded = [load_folder(folder) for folder in folders]
-    names = [[[Path(run).name for run in side] for side in sides] for sides, _ in loaded]
+    loaded = [load_comparison(folder)[1] for folder in folders]
+    names = [[[Path(r["run"]).name for r in side] for side in sides] for sides in loaded]
     for folder, other in zip(folders[1:], names[1:]):
         if other != names[0]:
             raise ValueError(f"{folders[0]} compares {names[0]}, {folder} {other}: pooling needs the same runs on each side")
-    return [[pool_reports([reports[name] for _, reports in loaded]) for name in side] for side in names[0]]
+    return [[pool_reports(list(blocks)) for blocks in zip(*(sides[s] for sides in loaded))] for s in range(len(loaded[0]))]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -212,9 +212,10 @@ def write_pair(out: Path, reports: list[dict[str, Any]], videos: bool = False) -
     write_json(out / "comparison.json", {"task": row["task"], "labels": labels, "runs": [r["run"] for r in reports],
                                          "first": row["first"], "second": row["second"], "test": test,
                                          "machine": machine(), "command": " ".join(sys.argv)})  # fmt: skip
-    write_text_atomic(out / "table.md", markdown_table([row]))
+    table = markdown_table([row])
+    write_text_atomic(out / "table.md", table)
     bar_chart(out / "success.png", [row])
-    print((out / "table.md").read_text())
+    print(table)
     print(f"wrote {out}/ (comparison.json, table.md, success.png{', videos/' if videos else ''})")
 
 
@@ -224,7 +225,29 @@ def write_seed_comparison(out: Path, reports: list[list[dict[str, Any]]]) -> Non
     labels = [MODALITY_LABEL.get(group[0]["modality"], Path(group[0]["run"]).name) for group in reports]
     result = compare_seeds(*reports)
     write_json(out / "comparison.json", {"task": task, "labels": labels, **result, "machine": machine(), "command": " ".join(sys.argv)})
-    write_text_atomic(out / "table.md", markdown_seed_table(task, labels, result))
+    table = markdown_seed_table(task, labels, result)
+    write_text_atomic(out / "table.md", table)
     seed_bar_chart(out / "success.png", task, labels, result)
-    print((out / "table.md").read_text())
+    print(table)
     print(f"wrote {out}/ (comparison.json, table.md, success.png)")
+
+
+def load_comparison(folder: Path) -> tuple[list[str], list[list[dict[str, Any]]]]:
+    """(side labels, reports per side) of the comparison `write_pair` or `write_seed_comparison` left in `folder`."""
+    path = folder / "comparison.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{folder} holds no comparison.json; run evaluate.py --compare ... --out {folder} first")
+    comparison = json.loads(path.read_text())
+    # a comparison of training runs lists each side's runs; a single pair one run per side
+    runs = [side if isinstance(side, list) else [side] for side in comparison["runs"]]
+
+    def report(run: str) -> dict[str, Any]:
+        report_path = folder / f"{Path(run).name}.json"
+        try:
+            return json.loads(report_path.read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{folder}'s comparison names {run}, but {report_path} is missing") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{report_path} is not valid JSON ({err}); evaluate the run again") from None
+
+    return comparison["labels"], [[report(run) for run in side] for side in runs]

@@ -23,7 +23,7 @@ def comparison_folder(folder, first_seed: int, outcomes: dict[str, list[bool]], 
     runs = [[f"p/{name}" for name in outcomes if name.startswith("vision_")],
             [f"p/{name}" for name in outcomes if name.startswith("visual_tactile_")]]
     folder.mkdir()
-    (folder / "comparison.json").write_text(json.dumps({"runs": runs}))
+    (folder / "comparison.json").write_text(json.dumps({"labels": ["Vision", "Visual-Tactile"], "runs": runs}))
     for name, successes in outcomes.items():
         (folder / f"{name}.json").write_text(json.dumps(report(f"p/{name}", first_seed, successes, **settings)))
     return folder
