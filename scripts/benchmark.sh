@@ -4,16 +4,19 @@
 #   SOURCE=operator|expert  SEEDS="0 1 2"  EPOCHS=40  EPISODES=100  VIDEOS=2  TOUCH_OFF=1  DEMOS=50
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
-#   BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>  ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>
+#   STEPS=<n> (a budget in steps instead of EPOCHS)  BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>
+#   ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>  PLACE_MM=<mm>
 #   CONFIRM=<seed> (e.g. 2000: the comparison again on EPISODES other episodes, and pooled over both)
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
 # run and results names with it, e.g. results/benchmark/FruitPlace_operator_100; ALIGN_MM=2.5 has the
 # PegInHole operators line the tube up only that finely, vihateleop-collect --align-tolerance-mm, and
 # suffixes the names with _align2.5 after it; SLIP=0.25 has them stop a push where they feel the
 # tube slip in the pinch, --push-slip-drop, and adds _slip0.25; RETRY_MM=0.8 has them line up that
-# closely after a jam, --retry-align-tolerance-mm, and adds _retry0.8) by the synthetic
+# closely after a jam, --retry-align-tolerance-mm, and adds _retry0.8; PLACE_MM=60 has the operators
+# come in over each place target up to that much higher, --place-height-spread-mm, and adds
+# _placeheight60) by the synthetic
 # operators through the teleop stack with haptics on (or the scripted experts), converted (successful ones only); both modalities trained
-# with the same config and budget (EPOCHS passes over the frames) for every training seed, two
+# with the same config and budget (EPOCHS passes over the frames, or STEPS steps) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
 # results/benchmark/<task>_<source>/policies/<modality>_s<seed>/ and evaluated from there on the
 # same EPISODES episodes (seeds 1000..) as soon as its seed is trained (so that finished seeds can
@@ -42,6 +45,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/bootstrap.sh"
 tasks=("${@:-PegInHole CubeStack FruitPlace}")
 seeds=(${SEEDS:-0 1 2})
 epochs="${EPOCHS:-40}"
+budget=(--epochs "$epochs"); [ -z "${STEPS:-}" ] || budget=(--steps "$STEPS")
 episodes="${EPISODES:-100}"
 videos="${VIDEOS:-2}"
 touch_off="${TOUCH_OFF:-1}"
@@ -55,17 +59,19 @@ align="${ALIGN_MM:-}"
 suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 slip="${SLIP:-}"
 retry="${RETRY_MM:-}"
+place="${PLACE_MM:-}"
 [ -z "$align" ] || suffix+="_align${align}"
 [ -z "$slip" ] || suffix+="_slip${slip}"
 [ -z "$retry" ] || suffix+="_retry${retry}"
-[ -z "$align$slip$retry" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM, SLIP and RETRY_MM are settings of the operators (SOURCE=operator)" >&2; exit 2; }
+[ -z "$place" ] || suffix+="_placeheight${place}"
+[ -z "$align$slip$retry$place" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM, SLIP, RETRY_MM and PLACE_MM are settings of the operators (SOURCE=operator)" >&2; exit 2; }
 mkdir -p logs
 for task in ${tasks[@]}; do
   tag="${task}_${source_kind}${suffix}"
   if [ "$source_kind" = operator ]; then
     raw="datasets/raw/${task}_operator_haptics${suffix}"
     collect_args=(--source operator --haptics on ${align:+--align-tolerance-mm "$align"} ${slip:+--push-slip-drop "$slip"}
-                  ${retry:+--retry-align-tolerance-mm "$retry"})
+                  ${retry:+--retry-align-tolerance-mm "$retry"} ${place:+--place-height-spread-mm "$place"})
   else
     raw="datasets/raw/${task}_${source_kind}${suffix}"
     collect_args=(--source "$source_kind")
@@ -86,7 +92,7 @@ for task in ${tasks[@]}; do
       [ -f "$results/policies/${modality}_s${seed}/model.safetensors" ] && continue  # trained (and committable) already
       resume=""; [ -f "$run/checkpoints/last" ] && resume="--resume"
       .venv/bin/python train.py --dataset "$data" --modality "$modality" --config "$config" --out "$run" \
-        --epochs "$epochs" --seed "$seed" $resume > "logs/train_${tag}${variant:+_$variant}_${modality}_s${seed}.log" 2>&1 &
+        "${budget[@]}" --seed "$seed" $resume > "logs/train_${tag}${variant:+_$variant}_${modality}_s${seed}.log" 2>&1 &
     done
     wait  # both modalities of a seed side by side, one core each
     for modality in vision visual_tactile; do
