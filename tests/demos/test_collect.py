@@ -47,7 +47,7 @@ def _short_episodes(monkeypatch):
 def test_resume_and_corrupt_episode_recovery(tmp_path, monkeypatch, caplog):
     _short_episodes(monkeypatch)
     first = collect("PegInHole", 2, tmp_path, seed=5, progress=False)
-    assert first["episodes"] == 2 and first["failure_reasons"] == {"time_limit": 2}
+    assert first["episodes"] == 2 and first["recorded"] == 2 and first["failure_reasons"] == {"time_limit": 2}
     mtime0 = episode_path(tmp_path, 0).stat().st_mtime_ns
     damaged = episode_path(tmp_path, 1)
     damaged.write_bytes(damaged.read_bytes()[:1000])
@@ -57,7 +57,7 @@ def test_resume_and_corrupt_episode_recovery(tmp_path, monkeypatch, caplog):
     assert episode_path(tmp_path, 0).stat().st_mtime_ns == mtime0  # skipped, not re-recorded
     assert (tmp_path / "episode_000001.npz.corrupt").exists()  # set aside, nothing lost
     assert [read_episode(p).meta["seed"] for p in list_episodes(tmp_path)] == [5, 6, 7]
-    assert again["episodes"] == 3
+    assert again["episodes"] == 3 and again["recorded"] == 2  # the corrupt one and the new one
 
 
 def test_resuming_with_other_settings_is_refused(tmp_path, monkeypatch):

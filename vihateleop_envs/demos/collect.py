@@ -43,7 +43,8 @@ Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can b
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
 by name, set aside as `*.corrupt` and recorded again. Failed episodes are kept, marked in their
 metadata. At the end `<out>/summary.json` holds the success rate, the mean completion time of the
-successes and the failure reasons; `--videos K` renders the first K episodes to `<out>/videos/`.
+successes and the failure reasons over all the folder's episodes, and how many of them this run
+recorded (`recorded`) in how long (`wall_time_s`: a resumed run's own time); `--videos K` renders the first K episodes to `<out>/videos/`.
 An operator episode also ends when its operator has finished its script (a few seconds after
 its last movement) or given up, with `truncation_reason` "operator_finished" / "operator_gave_up".
 
@@ -307,7 +308,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
     summary = {"task": task, "source": source, "seed": seed,
                **{k: v for k, v in config.items() if k in ("haptics", "parallel", "perturbation", "haptic_events", *OPERATOR_OVERRIDES)},
                **summarise(ordered),
-               "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
+               "recorded": len(todo), "wall_time_s": round(time.perf_counter() - started, 1), "workers": workers, "backend": backend,
                "episodes_detail": ordered}  # fmt: skip
     _write_json(out / "summary.json", summary)
     return summary
