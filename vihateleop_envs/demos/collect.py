@@ -44,7 +44,8 @@ started again with the same arguments: finished episodes are skipped, a corrupt 
 by name, set aside as `*.corrupt` and recorded again. Failed episodes are kept, marked in their
 metadata. At the end `<out>/summary.json` holds the success rate, the mean completion time of the
 successes and the failure reasons over all the folder's episodes, and how many of them this run
-recorded (`recorded`) in how long (`wall_time_s`: a resumed run's own time); `--videos K` renders the first K episodes to `<out>/videos/`.
+recorded (`recorded`) in how long (`wall_time_s`: a resumed run's own time); `--videos K`
+renders the first K episodes to `<out>/videos/`.
 An operator episode also ends when its operator has finished its script (a few seconds after
 its last movement) or given up, with `truncation_reason` "operator_finished" / "operator_gave_up".
 
