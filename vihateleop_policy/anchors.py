@@ -36,7 +36,21 @@ next cube comes over the tower, the one under it, nearer the pinch point's axis,
 held one (in CubeStack's demonstrations half of yellow's carry is anchored on red). With
 `held_3d` the distance, for both the test and the nearest, is the full |c_k - r|, so that rising
 from the released cube ends the carry, and the cube in the hand, not the one under it, is the
-held one. The nearest resting object is the one to take hold of only if the hand starts nearest
+held one. The place is then the destination's centroid, and the flange that sets the held
+object on it must make up for where the object sits in the hand: the operators place the object,
+not the hand, so the demonstrated flange targets relative to the destination move with the grasp's
+offset (on CubeStack's twenty diagnostic episodes a vision policy carried blue a median 6.7 mm off
+the pinch point where it set it down off red, 3.7 where on it, while the operators carry it a
+median 1.5 mm off, 2.7 at the 90th percentile: the demonstrations barely show the making up that
+a policy's own grasps need). With `held_offset` the anchor
+while carrying is instead where the pinch point must be for the held object to be over its
+destination in the table plane,
+
+    anchor = c_d - (c_h - r)_xy          (d = place_on(h); z stays c_d's)
+
+so that the anchored positions are the held object's offset from its destination (plus the
+rotated pinch offset) and the action that sets it down is the same whichever way it was taken
+hold of. The nearest resting object is the one to take hold of only if the hand starts nearest
 it; with `in_order` the anchor while nothing is held is instead the next object to move, the first
 in stacking order (an object before the ones set on it) still on the table or in the hand:
 
@@ -123,7 +137,9 @@ class AnchorRule:
     anchor while nothing is held is the next object to move (`in_order`, needs `place_on`), and
     the scale (m) of the anchored positions' compander (0: none), and whether a held object's
     distance from the pinch point is measured in 3D instead of the table plane (`held_3d`), and
-    whether objects set on another are latched too (`latch_set`, needs `latch_fraction`)."""
+    whether objects set on another are latched too (`latch_set`, needs `latch_fraction`), and
+    whether a carry's anchor is shifted by the held object's offset from the pinch point
+    (`held_offset`, needs `place_on`)."""
 
     colours: tuple[tuple[float, float, float], ...]
     reference_m: tuple[float, float, float] = (0.023, -0.032, 0.155)
@@ -139,6 +155,7 @@ class AnchorRule:
     compand_m: float = 0.0
     held_3d: bool = False
     latch_set: bool = False
+    held_offset: bool = False
 
     def __post_init__(self) -> None:
         if not self.colours or any(len(c) != 3 for c in self.colours):
@@ -162,6 +179,8 @@ class AnchorRule:
             raise ValueError("anchor latch_set needs latch_fraction > 0 (it latches set objects beside resting ones)")
         if self.held_3d and self.place_on is None:
             raise ValueError("anchor held_3d needs place_on (it says when a held object's destination anchors)")
+        if self.held_offset and self.place_on is None:
+            raise ValueError("anchor held_offset needs place_on (it shifts the destination's anchor by the held object's offset)")
         if not (0.0 <= self.latch_fraction <= 1.0 and self.latch_max_m > 0):
             raise ValueError(f"anchor latch_fraction must lie in [0, 1] and latch_max_m be positive, got {self.latch_fraction}, {self.latch_max_m}")
 
@@ -324,6 +343,9 @@ def choose_anchors(points: np.ndarray, rgb: np.ndarray, start_points: np.ndarray
         held_still = np.linalg.norm(latched[rows, chosen, :2] - anchor[:, :2], axis=-1) <= rule.latch_max_m  # False where NaN
         latchable = resting | set_objects(centroids, visible, resting, reference, rule) if rule.latch_set else resting
         anchor = np.where((found & latchable[rows, chosen] & held_still)[:, None], latched[rows, chosen], anchor)
+    if rule.held_offset and rule.place_on is not None:
+        in_hand = np.nan_to_num(centroids[rows, held, :2]) - reference[:, :2]
+        anchor[:, :2] -= np.where(placing[:, None], in_hand, 0.0)
     onehot = np.zeros((len(points), rule.n_objects))
     onehot[rows[found], chosen[found]] = 1.0
     if not rule.offsets:

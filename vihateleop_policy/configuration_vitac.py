@@ -167,6 +167,9 @@ class ViTacDiffusionConfig(PreTrainedConfig):
         object_anchor_held_3d: with object_anchor_place_on, a lifted object is held while its
             centroid is within 4 cm of the pinch point in 3D, not only in the table plane, so
             that the carry ends as the hand rises from the cube it let go (`anchors.py`).
+        object_anchor_held_offset: with object_anchor_place_on, a carry's anchor is its destination
+            minus the held object's offset from the pinch point in the table plane: where the
+            pinch point must be for the object, not the hand, to be over its place (`anchors.py`).
         privileged_state: a diagnostic, never a benchmark setting: append the ground truth
             `observation.environment_state` (object poses and targets, the env's
             `privileged_state`) to the joint state, to tell whether perception limits a task.
@@ -228,6 +231,7 @@ class ViTacDiffusionConfig(PreTrainedConfig):
     object_anchor_compand_m: float = 0.0
     object_anchor_held_3d: bool = False
     object_anchor_latch_set: bool = False
+    object_anchor_held_offset: bool = False
     privileged_state: bool = False
     min_max_floor: float = 0.1
 
@@ -392,7 +396,8 @@ class ViTacDiffusionConfig(PreTrainedConfig):
                           tuple(float(v) for v in self.object_anchor_reference_m), offsets=self.object_anchor_offsets,
                           place_on=place_on, latch_fraction=float(self.object_anchor_latch_fraction),
                           in_order=bool(self.object_anchor_in_order), compand_m=float(self.object_anchor_compand_m),
-                          held_3d=bool(self.object_anchor_held_3d), latch_set=bool(self.object_anchor_latch_set))  # fmt: skip
+                          held_3d=bool(self.object_anchor_held_3d), latch_set=bool(self.object_anchor_latch_set),
+                          held_offset=bool(self.object_anchor_held_offset))  # fmt: skip
 
     @property
     def uses_grasp_memory(self) -> bool:

@@ -12,6 +12,7 @@ import vihateleop_envs
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.convert import convert
 from vihateleop_envs.demos.format import episode_path, read_episode
+from vihateleop_envs.tasks import privileged_layout
 from vihateleop_envs.tasks.cube_stack import COLOURS, CUBES
 from vihateleop_policy.action_space import FLANGE_ACTION_DIM, FlangeKinematics
 from vihateleop_policy.anchors import (
@@ -19,7 +20,6 @@ from vihateleop_policy.anchors import (
     pinch_reference, reanchor_normalised,
 )
 from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, STATE
-from vihateleop_policy.probe import privileged_layout
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
 from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
 
@@ -248,6 +248,33 @@ def test_held_in_3d_the_carry_ends_as_the_hand_rises_and_the_top_cube_anchors_on
         AnchorRule(COLOURS3, held_3d=True)
 
 
+def test_with_the_held_offset_the_carry_is_anchored_where_the_cube_not_the_hand_is_over_its_place():
+    """Synthetic: blue carried 3 cm over the table, wherever it sits in the hand, is anchored so that
+    the pinch point's anchored position is blue's offset from red in the table plane (zero when
+    blue is over red); the anchor's height stays red's, and with nothing held it is unchanged."""
+    plain = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True)
+    shifted = AnchorRule(COLOURS3, reference_m=(0.0, 0.0, 0.0), place_on=(-1, 0, 1), in_order=True, held_3d=True, held_offset=True)
+    red = START3[0, 0]
+    for blue_over_red_m in ([0.0, 0.0], [0.012, -0.005]):
+        for in_hand_m in ([0.0, 0.0, -0.01], [0.006, -0.004, -0.012], [-0.009, 0.003, -0.008]):
+            carried = START3.copy()
+            blue = red + [*blue_over_red_m, 0.03]
+            carried[0, 5:10] = blue
+            flange = np.zeros((1, 9))
+            flange[0, :3], flange[0, 3], flange[0, 7] = blue - np.asarray(in_hand_m), 1.0, 1.0
+            anchor, features = choose_anchors(carried, RGB3, START3, RGB3, flange, shifted)
+            assert features[0].argmax() == 0  # red, blue's destination
+            np.testing.assert_allclose((flange[0, :2] - anchor[0, :2]), blue_over_red_m, atol=1e-12)
+            assert anchor[0, 2] == pytest.approx(red[2])
+            np.testing.assert_allclose(choose_anchors(carried, RGB3, START3, RGB3, flange, plain)[0][0], red)
+    flange = np.zeros((1, 9))
+    flange[0, :3], flange[0, 3], flange[0, 7] = [0.6, 0.1, 0.2], 1.0, 1.0  # nothing in the hand
+    np.testing.assert_array_equal(choose_anchors(START3, RGB3, START3, RGB3, flange, shifted)[0],
+                                  choose_anchors(START3, RGB3, START3, RGB3, flange, plain)[0])  # fmt: skip
+    with pytest.raises(ValueError, match="held_offset needs place_on"):
+        AnchorRule(COLOURS3, held_offset=True)
+
+
 def test_a_latched_anchor_keeps_the_occluded_cubes_centroid_as_last_seen_well(cube_demos):
     """Real episode: while blue is held over red, red's visible centroid moves (blue hides its top);
     its latched centroid stays put, within 5 mm of where red was first seen; the column the data loader
@@ -397,7 +424,7 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     [result] = run_episodes(tmp_path / "latched" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
     assert result.n_steps == 8
     set_latching = TINY | dict(object_anchor_latch_fraction=0.35, object_anchor_place_on=[-1, 0, 1], object_anchor_held_3d=True,
-                               object_anchor_latch_set=True)  # fmt: skip
+                               object_anchor_latch_set=True, object_anchor_held_offset=True)  # fmt: skip
     latching_set = Trainer(cube_demos / "data", tmp_path / "latched_set", "vision", set_latching,
                            TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
     a, rule = latching_set.dataset.arrays, latching_set.policy_cfg.anchor_rule
