@@ -85,7 +85,7 @@ DESCENT_HEIGHTS_MM = (80, 50, 25)
 
 def positions(states: np.ndarray) -> dict[str, np.ndarray]:
     """The pinch point and the three cubes' centres (T, 3) from CubeStack privileged states."""
-    from vihateleop_policy.probe import privileged_layout
+    from vihateleop_envs.tasks import privileged_layout
 
     out = {"pinch": states[:, 0:3]}
     for name in ("red", "blue", "yellow"):

@@ -33,7 +33,7 @@ BLUE_RGB = COLOURS["blue"][:3]
 
 def descent_frames(env_state: np.ndarray) -> np.ndarray:
     """Indices of the frames of the descent onto blue (module docstring), blue still on the table."""
-    from vihateleop_policy.probe import privileged_layout
+    from vihateleop_envs.tasks import privileged_layout
 
     pinch, blue = env_state[:, 0:3], env_state[:, privileged_layout("CubeStack", "blue_cube")[0]]
     above = pinch[:, 2] - blue[:, 2]
@@ -56,12 +56,13 @@ def main() -> None:
     from lerobot.policies.factory import make_pre_post_processors
 
     from vihateleop_envs.files import write_text_atomic
+    from vihateleop_envs.tasks import privileged_layout
     from vihateleop_policy.anchors import anchor_batch
     from vihateleop_policy.augmentation import shift_scene
     from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD, POINT_RGB, SCENE_CLOUD, SCENE_RGB, STATE, TACTILE_POINTS
     from vihateleop_policy.evaluation import resolve
     from vihateleop_policy.modeling_vitac import ViTacDiffusionPolicy
-    from vihateleop_policy.probe import policy_windows, privileged_layout
+    from vihateleop_policy.probe import policy_windows
 
     torch.set_num_threads(1)
     checkpoint, config = resolve(args.policy)

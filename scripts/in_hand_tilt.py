@@ -28,10 +28,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vihateleop_envs.tasks import privileged_layout
 from vihateleop_policy.configuration_vitac import ENV_STATE, STATE, TACTILE_POINTS
 from vihateleop_policy.data import WindowDataset, WindowSpec
 from vihateleop_policy.encoder import CONTACT_FEATURES, CONTACT_OFFSET_FEATURES, contact_features
-from vihateleop_policy.probe import PAD_HALF_LENGTH_MM, held_frames, privileged_layout, probe
+from vihateleop_policy.probe import PAD_HALF_LENGTH_MM, held_frames, probe
 
 
 def pad_axes(taxels: torch.Tensor, grid: tuple[int, int, int]) -> torch.Tensor:

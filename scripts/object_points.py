@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from vihateleop_envs.demos.dataset_check import PROVENANCE_FILE, dataset_provenance
+from vihateleop_envs.tasks import privileged_layout
 from vihateleop_policy.configuration_vitac import ENV_STATE, POINT_CLOUD
 from vihateleop_policy.data import WindowDataset, WindowSpec
-from vihateleop_policy.probe import privileged_layout
 from vihateleop_policy.report import write_json
 
 

@@ -39,11 +39,11 @@ TUBE, BLOCK = 0, 1
 def analyse(dataset: Path, config: Path, episodes: int) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from vihateleop_envs.tasks import privileged_layout
     from vihateleop_envs.tasks.peg_in_hole import TUBE_HALF_LENGTH_M
     from vihateleop_policy.action_space import FlangeKinematics
     from vihateleop_policy.anchors import choose_anchors, latched_column, object_centroids, pinch_reference
     from vihateleop_policy.configuration_vitac import ViTacDiffusionConfig
-    from vihateleop_policy.probe import privileged_layout
     from vihateleop_policy.train_config import load_run_config
 
     policy = {k: v for k, v in load_run_config(config)[0].items() if k.startswith("object_anchor_")}

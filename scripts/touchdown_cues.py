@@ -43,9 +43,8 @@ import numpy as np
 from vihateleop_envs.demos.format import CorruptEpisodeError, list_episodes, read_episode, read_meta
 from vihateleop_envs.errors import ConfigError
 from vihateleop_envs.files import write_text_atomic
-from vihateleop_envs.tasks import cube_stack
+from vihateleop_envs.tasks import cube_stack, privileged_layout
 from vihateleop_envs.teleop.haptics import HapticsConfig, duties_for
-from vihateleop_policy.probe import privileged_layout
 
 CUBE_M = 2 * cube_stack.CUBE_HALF_M
 STACK_ORDER = tuple(zip(cube_stack.CUBES, cube_stack.CUBES[1:]))

@@ -44,26 +44,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from vihateleop_envs.tasks import privileged_layout
 from vihateleop_policy.configuration_vitac import ENV_STATE, GRASP_TAXELS, LAGGED_TAXELS, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS
 
 RIDGE_ALPHAS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0)
 PAD_HALF_LENGTH_MM = 12.0
 """Scale of the raw contact offsets probed (`encoder.contact_features`); a linear probe on
 standardised features does not depend on it."""
-
-
-def privileged_layout(task: str, body: str) -> tuple[slice, slice | None]:
-    """Where `body`'s position and the task's target position (x, y; None if it has none) lie in
-    the task env's privileged state."""
-    from vihateleop_envs.tasks import task_class
-
-    env_cls = task_class(task)
-    if body not in env_cls.privileged_bodies:
-        raise ValueError(f"{task} records the poses of {list(env_cls.privileged_bodies)}, not {body!r}")
-    arms = 2 if env_cls.bimanual else 1
-    start = 3 * arms + 7 * env_cls.privileged_bodies.index(body)
-    targets = 3 * arms + 7 * len(env_cls.privileged_bodies)
-    return slice(start, start + 3), slice(targets, targets + 2) if env_cls.privileged_target_dim >= 2 else None
 
 
 def held_frames(env_state: np.ndarray, episode: np.ndarray, body: slice, lift_m: float = 0.01, hold_m: float = 0.06) -> np.ndarray:

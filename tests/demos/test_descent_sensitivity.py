@@ -11,7 +11,7 @@ import pytest
 
 from vihateleop_envs.demos.collect import collect
 from vihateleop_envs.demos.format import episode_path, read_episode
-from vihateleop_policy.probe import privileged_layout
+from vihateleop_envs.tasks import privileged_layout
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "descent_sensitivity.py"
 pytestmark = pytest.mark.slow

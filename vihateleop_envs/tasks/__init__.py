@@ -37,3 +37,15 @@ def task_class(task: str) -> type[ViHaTeleopEnv]:
     if task not in TASKS:
         raise KeyError(f"unknown task {task!r}; available: {sorted(TASKS)}")
     return TASKS[task]
+
+
+def privileged_layout(task: str, body: str) -> tuple[slice, slice | None]:
+    """Where `body`'s position and the task's target position (x, y; None if it has none) lie in
+    the task env's privileged state (`ViHaTeleopEnv.privileged_state`)."""
+    env_cls = task_class(task)
+    if body not in env_cls.privileged_bodies:
+        raise ValueError(f"{task} records the poses of {list(env_cls.privileged_bodies)}, not {body!r}")
+    arms = 2 if env_cls.bimanual else 1
+    start = 3 * arms + 7 * env_cls.privileged_bodies.index(body)
+    targets = 3 * arms + 7 * len(env_cls.privileged_bodies)
+    return slice(start, start + 3), slice(targets, targets + 2) if env_cls.privileged_target_dim >= 2 else None
