@@ -11,7 +11,9 @@ Worker processes live as long as the Ray instance and run many tasks, so per-pro
 (an env, a loaded policy) pay their setup once per worker, not once per episode.
 
 `address` None starts a private Ray instance on this machine with `num_cpus` CPUs and stops it
-at the end; "auto" joins the instance `ray start` runs here; "HOST:PORT" joins a cluster's head.
+at the end, its workers at the driver's priority (`WORKER_NICENESS`; at Ray's own default, 15,
+they get only the CPU that every other busy process leaves them); "auto" joins the instance
+`ray start` runs here; "HOST:PORT" joins a cluster's head (whose workers run as it was started).
 Every node needs this package installed (with the extras the jobs import) and, for the robot
 models, `MENAGERIE_ROOT` or the `mujoco-menagerie` package.
 """
@@ -28,6 +30,9 @@ from vihateleop_envs.extras import require
 BACKENDS = ("local", "ray")
 MAX_RETRIES = 3
 """Reruns of a task whose worker died before it returned."""
+WORKER_NICENESS = 0
+"""A private Ray instance's workers' niceness above the driver's (Ray's `worker_niceness`): 0, the
+local backend's worker processes' priority."""
 
 
 def check_backend(backend: str, address: str | None, videos: int = 0) -> None:
@@ -51,7 +56,8 @@ def _start(address: str | None, num_cpus: int) -> bool:
         return False
     runtime_env = {"env_vars": {k: os.environ[k] for k in ("MENAGERIE_ROOT", "MUJOCO_GL") if k in os.environ}}
     if address is None:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env)
+        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env,
+                 _system_config={"worker_niceness": WORKER_NICENESS})  # fmt: skip
     else:
         ray.init(address=address, log_to_driver=False, runtime_env=runtime_env)
     return True

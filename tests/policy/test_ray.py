@@ -1,5 +1,5 @@
 """The Ray backend on a real local Ray instance: the same episodes as the local backend, and a
-worker killed mid-run loses nothing."""
+worker killed mid-run loses nothing; a private instance's workers run at the driver's priority."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ ray = pytest.importorskip("ray")
 
 from vihateleop_envs.demos.collect import collect  # noqa: E402
 from vihateleop_envs.demos.format import episode_path, read_episode  # noqa: E402
+from vihateleop_envs.distributed import WORKER_NICENESS, run_tasks  # noqa: E402
 from vihateleop_policy.rollout import run_episodes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,9 +27,19 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(not POLICY.is_dir(), reason="
 
 @pytest.fixture(scope="module")
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _system_config={"worker_niceness": WORKER_NICENESS})
     yield
     ray.shutdown()
+
+
+def test_a_private_instance_runs_its_tasks_at_the_drivers_niceness():
+    """Ray's default niceness for workers, 15, starves them beside any other busy process (a
+    training, a test); the instance `run_tasks` starts (and stops) runs them at the driver's own."""
+    assert not ray.is_initialized()
+    driver = os.nice(0)
+    niceness = [result for _, result in run_tasks(lambda increment: os.nice(increment), [(0,), (0,)], num_cpus=2)]
+    assert niceness == [driver + WORKER_NICENESS] * 2
+    assert not ray.is_initialized()
 
 
 def _outcomes(results):
