@@ -1,6 +1,7 @@
 """How a CubeStack policy's placings fail: which cube it lifts, where it sets the blue cube down.
 
-    python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000 | --seeds S,S,..] [--blend-steps 4] [--json out.json]
+    python scripts/cube_failures.py POLICY [--episodes 20] [--seed 5000 | --seeds S,S,..] [--blend-steps 4]
+        [--inference-steps N] [--action-steps N] [--episode-noise] [--json out.json]
     python scripts/cube_failures.py --demos datasets/lerobot/CubeStack_operator_150 [--json out.json]
     python scripts/cube_failures.py --operator [--episodes 20] [--seed 5000] [--json out.json]
     python scripts/cube_failures.py RUN --open-loop CONFIG --demos DATASET [--frames 400] [--json out.json]
@@ -498,6 +499,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=5000)
     parser.add_argument("--seeds", type=lambda text: [int(v) for v in text.split(",")], help="comma-separated episode seeds instead of --seed/--episodes")
     parser.add_argument("--blend-steps", type=int)
+    parser.add_argument("--inference-steps", type=int, help="DDIM steps per chunk (RolloutSettings; default: the checkpoint's)")
+    parser.add_argument("--action-steps", type=int, help="actions executed per chunk (RolloutSettings; default: the checkpoint's)")
     parser.add_argument("--episode-noise", action="store_true", help="every chunk of an episode sampled from the same noise (RolloutSettings)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--open-loop", type=Path, metavar="CONFIG", help="with a training run and --demos: its open-loop error per phase")
@@ -544,7 +547,8 @@ def main() -> None:
     from vihateleop_policy.rollout import PolicyRunner, RolloutSettings
 
     torch.set_num_threads(1)
-    runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(blend_steps=args.blend_steps, episode_noise=args.episode_noise))
+    runner = PolicyRunner(args.policy, 1, settings=RolloutSettings(inference_steps=args.inference_steps, action_steps=args.action_steps,
+                                                                   blend_steps=args.blend_steps, episode_noise=args.episode_noise))
     env = gym.make(vihateleop_envs.env_id("CubeStack"), include_privileged_state=True)
     dt_s = float(env.unwrapped.control_dt_s)
     grasp_frame = grasp_recorder(env)
@@ -583,6 +587,8 @@ def main() -> None:
     if args.json:
         command = f"python scripts/cube_failures.py {args.policy} " + (f"--seeds {','.join(map(str, args.seeds))}" if args.seeds else f"--episodes {args.episodes} --seed {args.seed}")
         command += f" --blend-steps {args.blend_steps}" if args.blend_steps is not None else ""
+        command += f" --inference-steps {args.inference_steps}" if args.inference_steps is not None else ""
+        command += f" --action-steps {args.action_steps}" if args.action_steps is not None else ""
         command += " --episode-noise" if args.episode_noise else ""
         write_text_atomic(args.json, json.dumps({"command": command, **summary, "rows": rows}, indent=2) + "\n")
 
