@@ -165,6 +165,12 @@ class PolicyRunner:
         onehot = self._anchor_features[:, : self.anchors.n_objects]
         return np.where(onehot.any(axis=1), onehot.argmax(axis=1), -1)
 
+    @property
+    def anchor_positions(self) -> np.ndarray | None:
+        """The current chunk's anchor per env (W, 3), m, in the point cloud's frame (the arm's base
+        frame): what its flange positions are relative to. None where `anchor_objects` is."""
+        return None if self.anchors is None or self._anchor is None else self._anchor.copy()
+
     def reset(self, seeds: list[int]) -> None:
         """New episodes: clear the queues; one noise stream per env, seeded by its episode's seed,
         so an episode's sampling noise does not depend on which other episodes share its batch."""

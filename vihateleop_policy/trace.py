@@ -18,7 +18,9 @@ the third decimal and, rarely, an outcome. Writes `<out>/<policy name>_<seed>.np
 - `pinch_m`, `object_m` (T, 3): the right hand's pinch point and the task's first privileged body
   (the object it handles), world frame; `object_tilt_deg` (T,): the angle between that body's z
   axis and the world vertical (a tube wedged in a hole's mouth shows here);
-- `reward_<term>` (T,): the dense reward terms.
+- `reward_<term>` (T,): the dense reward terms;
+- `anchor_m` (T, 3), `anchor_object` (T,): an anchored policy's anchor for the step's chunk, in
+  the arm's base frame, and its object's index in the policy's anchor colours (-1: none in view).
 
 The plot stacks the forces (with the break force), the touch, the pinch point's offset from
 the object (x, y, z, mm) and the object's tilt, chunk starts marked. The printed line says how
@@ -87,6 +89,8 @@ def trace_episode(policy: str | Path, task: str, seed: int, settings: RolloutSet
         if fragile:
             row |= {"finger_force_n": info["finger_force_n"], "peak_finger_force_n": info["peak_finger_force_n"]}
         row |= {f"reward_{key}": value for key, value in info.get("reward_terms", {}).items()}
+        if runner.anchors is not None:
+            row |= {"anchor_m": runner.anchor_positions[0], "anchor_object": runner.anchor_objects[0]}
         for key, value in row.items():
             rows.setdefault(key, []).append(np.copy(value))
         step += 1

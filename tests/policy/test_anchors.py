@@ -21,6 +21,7 @@ from vihateleop_policy.anchors import (
 )
 from vihateleop_policy.configuration_vitac import ACTION, LATCHED_CENTROIDS, STATE
 from vihateleop_policy.rollout import PolicyRunner, run_episodes
+from vihateleop_policy.trace import trace_episode
 from vihateleop_policy.training import TrainConfig, Trainer, TrainingError
 
 pytestmark = pytest.mark.slow
@@ -434,6 +435,10 @@ def test_an_anchored_policy_trains_on_anchored_windows_and_acts_in_the_env(cube_
     latching_set.run(progress=False)
     [result] = run_episodes(tmp_path / "latched_set" / "final", "CubeStack", 1, seed=1000, workers=1, progress=False, max_steps=8)
     assert result.n_steps == 8
+    arrays, _ = trace_episode(tmp_path / "latched_set" / "final", "CubeStack", 1000, max_steps=8)  # the anchor, step by step
+    assert arrays["anchor_m"].shape == (8, 3) and set(arrays["anchor_object"].tolist()) <= {-1, 0, 1, 2}
+    within_chunk = ~arrays["chunk_start"][1:]
+    np.testing.assert_array_equal(arrays["anchor_m"][1:][within_chunk], arrays["anchor_m"][:-1][within_chunk])
     companded = Trainer(cube_demos / "data", tmp_path / "companded", "vision", TINY | dict(object_anchor_compand_m=0.05),
                         TrainConfig(steps=2, batch_size=8, checkpoint_every=2, holdout_episodes=1), "cpu")  # fmt: skip
     assert torch.all(position_range(companded) < 0.8 * position_range(trainer))
