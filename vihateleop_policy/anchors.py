@@ -42,9 +42,8 @@ not the hand, so the demonstrated flange targets relative to the destination mov
 offset (on CubeStack's twenty diagnostic episodes a vision policy carried blue a median 6.7 mm off
 the pinch point where it set it down off red, 3.7 where on it, while the operators carry it a
 median 1.4 mm off, 2.7 at the 90th percentile: the demonstrations barely show the making up that
-a policy's own grasps need). With `held_offset` the anchor
-while carrying is instead where the pinch point must be for the held object to be over its
-destination in the table plane,
+a policy's own grasps need). With `held_offset` the anchor while carrying is instead where the
+pinch point must be for the held object to be over its destination in the table plane,
 
     anchor = c_d - (c_h - r)_xy          (d = place_on(h); z stays c_d's)
 
