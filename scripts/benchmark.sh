@@ -5,7 +5,7 @@
 #   CONFIG=configs/policy/cpu-small.yaml (cpu-small-rgb.yaml for CubeStack, whose cubes differ only in
 #   colour, and FruitPlace, whose fruit and basket do)
 #   STEPS=<n> (a budget in steps instead of EPOCHS)  BLEND_STEPS=4 (0 for PegInHole)  POST=1  BACKEND=local|ray  VARIANT=<name>
-#   ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>  PLACE_MM=<mm>
+#   ALIGN_MM=<mm>  SLIP=<share>  RETRY_MM=<mm>  PLACE_MM=<mm>  MISS=<share>
 #   CONFIRM=<seed> (e.g. 2000: the comparison again on EPISODES other episodes, and pooled over both)
 # Per task: DEMOS demonstrations (seeds 0..DEMOS-1; a count other than 50 suffixes the dataset,
 # run and results names with it, e.g. results/benchmark/FruitPlace_operator_100; ALIGN_MM=2.5 has the
@@ -14,7 +14,8 @@
 # tube slip in the pinch, --push-slip-drop, and adds _slip0.25; RETRY_MM=0.8 has them line up that
 # closely after a jam, --retry-align-tolerance-mm, and adds _retry0.8; PLACE_MM=60 has the operators
 # come in over each place target up to that much higher, --place-height-spread-mm, and adds
-# _placeheight60) by the synthetic
+# _placeheight60; MISS=0.25 has them misjudge the first attempt of that share of their picks and take
+# hold again, --grasp-miss-share, and adds _miss0.25) by the synthetic
 # operators through the teleop stack with haptics on (or the scripted experts), converted (successful ones only); both modalities trained
 # with the same config and budget (EPOCHS passes over the frames, or STEPS steps) for every training seed, two
 # single-threaded trainings side by side; each final EMA policy exported in float16 to
@@ -60,18 +61,21 @@ suffix=""; [ "$demos" = 50 ] || suffix="_${demos}"
 slip="${SLIP:-}"
 retry="${RETRY_MM:-}"
 place="${PLACE_MM:-}"
+miss="${MISS:-}"
 [ -z "$align" ] || suffix+="_align${align}"
 [ -z "$slip" ] || suffix+="_slip${slip}"
 [ -z "$retry" ] || suffix+="_retry${retry}"
 [ -z "$place" ] || suffix+="_placeheight${place}"
-[ -z "$align$slip$retry$place" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM, SLIP, RETRY_MM and PLACE_MM are settings of the operators (SOURCE=operator)" >&2; exit 2; }
+[ -z "$miss" ] || suffix+="_miss${miss}"
+[ -z "$align$slip$retry$place$miss" ] || [ "$source_kind" = operator ] || { echo "benchmark.sh: ALIGN_MM, SLIP, RETRY_MM, PLACE_MM and MISS are settings of the operators (SOURCE=operator)" >&2; exit 2; }
 mkdir -p logs
 for task in ${tasks[@]}; do
   tag="${task}_${source_kind}${suffix}"
   if [ "$source_kind" = operator ]; then
     raw="datasets/raw/${task}_operator_haptics${suffix}"
     collect_args=(--source operator --haptics on ${align:+--align-tolerance-mm "$align"} ${slip:+--push-slip-drop "$slip"}
-                  ${retry:+--retry-align-tolerance-mm "$retry"} ${place:+--place-height-spread-mm "$place"})
+                  ${retry:+--retry-align-tolerance-mm "$retry"} ${place:+--place-height-spread-mm "$place"}
+                  ${miss:+--grasp-miss-share "$miss"})
   else
     raw="datasets/raw/${task}_${source_kind}${suffix}"
     collect_args=(--source "$source_kind")

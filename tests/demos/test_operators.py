@@ -78,6 +78,8 @@ def test_config_validation_names_the_field():
         OperatorConfig(speed_factor=(1.2, 0.8))
     with pytest.raises(ConfigError, match="grasp_attempts"):
         OperatorConfig(grasp_attempts=0)
+    with pytest.raises(ConfigError, match="grasp_miss_share"):
+        OperatorConfig(grasp_miss_share=1.2)
     with pytest.raises(ConfigError, match="squeeze"):
         GraspSpec(0.05, -0.01)
 

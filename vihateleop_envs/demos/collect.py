@@ -3,7 +3,7 @@
     vihateleop-collect --task PegInHole --episodes 50 --out datasets/raw/peg_in_hole --seed 0 \\
         [--source expert|operator] [--haptics on|off] [--parallel on|off|task] [--perturb-mrad 10 [--perturb-tau-s 0.5]] \\
         [--grasp-spread-mm 10] [--approach-offset-mm 0] [--place-height-spread-mm 60] [--haptic-events 0.3] [--align-tolerance-mm 2.5] \\
-        [--push-slip-drop 0.25] [--retry-align-tolerance-mm 0.8] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
+        [--push-slip-drop 0.25] [--retry-align-tolerance-mm 0.8] [--grasp-miss-share 0.2] [--workers 2] [--videos 2] [--backend local|ray [--address auto|HOST:PORT]]
 
 Sources (one episode each is recorded by `demos/recording.py`): `expert`, the scripted
 joint-space experts (`demos/experts.py`); `operator`, the synthetic operators
@@ -38,6 +38,10 @@ slip in the pinch, the index's felt duty dropping by the share F (`OperatorConfi
 a jammed tube stays put while the fingers slide down it), then lift, line up and push again:
 demonstrations whose reaction to a jammed push comes from touch, not from a look afterwards;
 `--retry-align-tolerance-mm T` has them line up again that closely after a jam.
+`--grasp-miss-share P` has the operators misjudge the first attempt of a share P of their picks
+(`OperatorConfig.grasp_miss_share`): the pinch closes 40 mm too high (on air, over a 5 cm cube), the lift shows the object
+stayed down, and they open, rise and take hold again: demonstrations of the recovery from a
+failed grasp, which the operators otherwise rarely need.
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported
@@ -81,7 +85,7 @@ logger = logging.getLogger("vihateleop.collect")
 
 SOURCES = ("expert", "operator")
 OPERATOR_OVERRIDES = ("grasp_spread_m", "approach_offset_m", "place_height_spread_m", "hole_align_tolerance_m", "push_slip_drop",
-                      "retry_align_tolerance_m")
+                      "retry_align_tolerance_m", "grasp_miss_share")
 """The `OperatorConfig` fields a collection may set."""
 
 
@@ -169,7 +173,8 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
                        perturbation: PerturbationConfig | None = None, grasp_spread_m: float = 0.0,
                        approach_offset_m: float | None = None, place_height_spread_m: float = 0.0,
                        haptic_events: float = 0.0, hole_align_tolerance_m: float | None = None,
-                       push_slip_drop: float = 0.0, retry_align_tolerance_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
+                       push_slip_drop: float = 0.0, retry_align_tolerance_m: float = 0.0,
+                       grasp_miss_share: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """The collection's identity (collection.json), every argument checked before anything runs."""
     import vihateleop_envs
     from vihateleop_envs.distributed import check_backend
@@ -217,11 +222,16 @@ def _collection_config(task: str, episodes: int, source: str, seed: int, workers
             if not (math.isfinite(retry_align_tolerance_m) and 0.0002 <= retry_align_tolerance_m <= 0.01):
                 raise ConfigError(f"--retry-align-tolerance-mm must lie in [0.2, 10], got {retry_align_tolerance_m * 1e3:g}")
             config["retry_align_tolerance_m"] = float(retry_align_tolerance_m)
+        if not (math.isfinite(grasp_miss_share) and 0 <= grasp_miss_share <= 1):
+            raise ConfigError(f"--grasp-miss-share must lie in [0, 1] (a share of the picks), got {grasp_miss_share:g}")
+        if grasp_miss_share > 0:  # absent at 0
+            config["grasp_miss_share"] = float(grasp_miss_share)
     elif (haptics is not None or parallel is not None or perturbation is not None or grasp_spread_m or approach_offset_m is not None
           or place_height_spread_m or haptic_events or hole_align_tolerance_m is not None or push_slip_drop
-          or retry_align_tolerance_m):
+          or retry_align_tolerance_m or grasp_miss_share):
         raise ConfigError("haptics, parallel, perturbation, grasp spread, approach offset, place height spread, haptic events, "
-                          "align tolerances and push slip drop are settings of the operator source (--source operator)")  # fmt: skip
+                          "align tolerances, push slip drop and grasp miss share are settings of the operator source "
+                          "(--source operator)")  # fmt: skip
     return config
 
 
@@ -231,20 +241,20 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
             grasp_spread_m: float = 0.0, approach_offset_m: float | None = None,
             place_height_spread_m: float = 0.0, haptic_events: float = 0.0,
             hole_align_tolerance_m: float | None = None, push_slip_drop: float = 0.0,
-            retry_align_tolerance_m: float = 0.0) -> dict[str, Any]:  # fmt: skip
+            retry_align_tolerance_m: float = 0.0, grasp_miss_share: float = 0.0) -> dict[str, Any]:  # fmt: skip
     """Record `episodes` episodes (resuming), returning the summary that is also written to
     `out/summary.json`. `haptics` (default True), `parallel` (default "on"), `perturbation`
     (default none), `grasp_spread_m` (default 0, `OperatorConfig.grasp_spread_m`),
     `approach_offset_m` (default None, the `OperatorConfig` default), `place_height_spread_m`
     (default 0), `haptic_events` (default 0: the paper's haptic mapping; else the share of
     the duty given to contact events, `HapticsConfig.transient_share`) and
-    `hole_align_tolerance_m` (default None, the `OperatorConfig` default), `push_slip_drop` and
-    `retry_align_tolerance_m` (default 0, the `OperatorConfig` fields) are operator settings.
+    `hole_align_tolerance_m` (default None, the `OperatorConfig` default), `push_slip_drop`,
+    `retry_align_tolerance_m` and `grasp_miss_share` (default 0, the `OperatorConfig` fields) are operator settings.
     `backend="ray"` records each episode as a Ray task (`vihateleop_envs.distributed`; `address`
     picks the cluster, `workers` the CPUs of a private local instance); the episodes are the same."""
     config = _collection_config(task, episodes, source, seed, workers, videos, haptics, parallel, backend, address, perturbation,
                                 grasp_spread_m, approach_offset_m, place_height_spread_m, haptic_events,
-                                hole_align_tolerance_m, push_slip_drop, retry_align_tolerance_m)  # fmt: skip
+                                hole_align_tolerance_m, push_slip_drop, retry_align_tolerance_m, grasp_miss_share)  # fmt: skip
     haptics, parallel = config.get("haptics"), config.get("parallel")
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -286,6 +296,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, source: str = "e
         label += f", push slip drop {config['push_slip_drop']:g}"
     if "retry_align_tolerance_m" in config:
         label += f", retry align tolerance {1000 * config['retry_align_tolerance_m']:g} mm"
+    if "grasp_miss_share" in config:
+        label += f", grasp miss share {config['grasp_miss_share']:g}"
     bar = tqdm(total=episodes, initial=len(rows), desc=f"{task} ({label})", unit="ep", disable=not progress)
     overrides = {k: config[k] for k in OPERATOR_OVERRIDES if k in config}
     extra = ((haptics, parallel, perturbation if "perturbation" in config else None, overrides, config.get("haptic_events", 0.0))
@@ -353,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--retry-align-tolerance-mm", type=float, default=0.0,
                         help="operator: after a jammed push, line the object up again this closely (PegInHole; default: "
                              "as closely as the first time, --align-tolerance-mm)")  # fmt: skip
+    parser.add_argument("--grasp-miss-share", type=float, default=0.0,
+                        help="operator: misjudge the first attempt of this share of the picks (closing 40 mm too high), "
+                             "see it fail on the lift and take hold again (default 0: never)")  # fmt: skip
     parser.add_argument("--perturb-tau-s", type=float, default=0.5, help="--perturb-mrad: the noise's correlation time, s")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--videos", type=int, default=0, help="render the first K episodes to <out>/videos/")
@@ -370,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
                           approach_offset_m=None if args.approach_offset_mm is None else args.approach_offset_mm / 1000,
                           place_height_spread_m=args.place_height_spread_mm / 1000, haptic_events=args.haptic_events,
                           hole_align_tolerance_m=None if args.align_tolerance_mm is None else args.align_tolerance_mm / 1000,
-                          push_slip_drop=args.push_slip_drop, retry_align_tolerance_m=args.retry_align_tolerance_mm / 1000)  # fmt: skip
+                          push_slip_drop=args.push_slip_drop, retry_align_tolerance_m=args.retry_align_tolerance_mm / 1000,
+                          grasp_miss_share=args.grasp_miss_share)  # fmt: skip
     except (ConfigError, CorruptEpisodeError, MissingExtraError) as err:
         print(f"vihateleop-collect: {err}", file=sys.stderr)
         return 2

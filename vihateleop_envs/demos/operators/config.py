@@ -63,7 +63,11 @@ class OperatorConfig:
     (where along the pinched faces the operator takes hold: the pinch centre shifted by a uniform
     draw in +-grasp_spread_m along the horizontal axis across the pinch axis, per attempt; 0, the
     default, aims at the centre; a choice, for demonstrations in which the held object sits off
-    the pinch centre and the placing must make up for it).
+    the pinch centre and the placing must make up for it), grasp_miss_share (the share of picks
+    whose first attempt is misjudged: the pinch closes grasp_miss_m above where it should, the
+    lift shows the object stayed down, and the operator opens, rises and tries again; that
+    attempt is not counted among grasp_attempts; 0, the default, never; a choice, for
+    demonstrations that show the recovery from a failed grasp).
     Placing: place_height_spread_m (how much higher than the task's carry height over a place
     target the operator comes in: a uniform draw in [0, place_height_spread_m] per place; 0, the
     default, no draw; a choice, for demonstrations that come down onto the target from a range of
@@ -133,6 +137,8 @@ class OperatorConfig:
     max_corrections: int = 3
     grasp_attempts: int = 2
     grasp_spread_m: float = 0.0
+    grasp_miss_share: float = 0.0
+    grasp_miss_m: float = 0.04
     place_height_spread_m: float = 0.0
     landing_search_m: float = 0.003
     landing_attend_m: float = 0.01
@@ -158,6 +164,8 @@ class OperatorConfig:
                      "close_slow_m_s", "open_fast_m_s", "open_slow_m_s", "drift_tau_s", "keypoint_noise_tau_s"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ConfigError(f"operator {name} must be > 0, got {getattr(self, name)!r}")
+        if not self.grasp_miss_share <= 1:
+            raise ConfigError(f"operator grasp_miss_share is a share of the picks, at most 1, got {self.grasp_miss_share!r}")
         if not self.push_slip_drop < 1:
             raise ConfigError(f"operator push_slip_drop is a share of the felt duty, below 1, got {self.push_slip_drop!r}")
         if self.speed_factor[0] <= 0:

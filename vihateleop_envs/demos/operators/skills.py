@@ -163,7 +163,9 @@ class GraspSkills:
              settle_s: float = 0.4, check_lift: bool = True) -> Steps:  # fmt: skip
         """Reach, close on and lift `obj` with the task's grasp `grasp` (its hand, width, approach
         and lift); retries up to `grasp_attempts` times, each time squeezing more (the grasp's
-        squeeze times the attempt), when the object did not come up with the hand.
+        squeeze times the attempt), when the object did not come up with the hand. With a
+        `grasp_miss_share` draw the first attempt closes `grasp_miss_m` too high and is not
+        counted among those (a misjudged reach: the lift shows it and the operator tries again).
         `grasp_point(pos, R)` maps the seen object pose to the wanted pinch centre (default: the
         grasp's `offset_z_m` above the centre), shifted across the pinch axis by the config's
         `grasp_spread_m` draw; `axis_world` overrides the grasp's pinch axis (a box's, which
@@ -177,7 +179,8 @@ class GraspSkills:
         c = self.config
         self.picked = False
         self.log("pick", side=side, obj=obj)
-        for attempt in range(1, c.grasp_attempts + 1):
+        missed = c.grasp_miss_share > 0 and bool(self.rng.uniform() < c.grasp_miss_share)  # no draw at 0
+        for attempt in range(1, c.grasp_attempts + 1 + missed):
             yield from self.switch_grasp(side, grasp)
             hand = self.hands[side]
             shape = hand.shape
@@ -190,6 +193,9 @@ class GraspSkills:
                 shift = float(self.rng.uniform(-c.grasp_spread_m, c.grasp_spread_m))
                 centre = centre + shift * across
                 self.log("grasp_spread", obj=obj, shift_m=shift, across=across.tolist())
+            if missed and attempt == 1:
+                centre = centre + [0.0, 0.0, c.grasp_miss_m]
+                self.log("grasp_miss", obj=obj, high_m=c.grasp_miss_m)
             R = shape.flange_rotation(axis_world, approach_world)
             approach_dir = R[:, 2]
             height = approach_m if approach_m is not None else self.rng.uniform(*c.approach_height_m)
@@ -206,8 +212,8 @@ class GraspSkills:
             yield from self.correct_reach(side)
             yield from self.move(side, centre=centre - approach_dir * 0.01, precision_m=0.003, max_speed_m_s=c.carry_speed_m_s)
             yield from self.move(side, centre=centre, precision_m=0.002, max_speed_m_s=c.fine_speed_m_s)
-            # a grasp that slipped is tried again a little firmer (squeeze x attempt)
-            yield from self.close_on(side, obj, seen_width, squeeze_m=shape.spec.squeeze_m * attempt)
+            # a grasp that slipped is tried again a little firmer (squeeze x attempt; a misjudged one is not counted)
+            yield from self.close_on(side, obj, seen_width, squeeze_m=shape.spec.squeeze_m * max(1, attempt - missed))
             yield from self.wait(settle_s)
             if lift_m > 0:
                 yield from self.move(side, centre=centre + [0.0, 0.0, lift_m], precision_m=0.01, max_speed_m_s=c.carry_speed_m_s)
