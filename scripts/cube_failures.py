@@ -23,7 +23,8 @@ Also per episode: the closest blue came to red's axis while within 1 cm of its s
 (`closest_low_mm`: a descent that missed), and the seconds blue spent over red (within 3 cm of
 its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down),
 and the median horizontal offset of blue's centre from the pinch point while it is carried
-(`in_hand_offset_mm`: how far off centre the policy took hold). Where blue left the hand (the
+(`in_hand_offset_mm`: how far off centre the policy took hold), and how many times the pinch
+point came down to blue before it rose (`blue_approaches`: more than 1, a grasp tried again). Where blue left the hand (the
 last step it was within 4 cm of the pinch point, after a carry): its horizontal offset from red's
 axis (`release_offset_mm`), its height above its stacked height (`release_height_mm`: dropped
 high, or set down) and how far it had been carried from where it started (`carry_mm`: a short
@@ -44,10 +45,11 @@ carried again before yellow rose), `tower_knocked` (blue off red before yellow r
 `yellow_never_lifted`, `yellow_still_held` (in the hand at the end), `yellow_on_blue` (on blue,
 blue on red, at the end), `tower_knocked_by_yellow` (blue off red at the end) or
 `yellow_off_target`; with the closest the pinch point came to yellow before it rose
-(`yellow_reach_mm`), yellow's release, hover and final offset from blue as blue's above, and for
+(`yellow_reach_mm`) and how many times it came down to it (`yellow_approaches`), yellow's release, hover and final offset from blue as blue's above, and for
 an anchored policy the anchors before yellow rose and while it was carried (`yellow_anchor`: the
 cube to set yellow on is blue). `--seeds 1000,1002` rolls out those seeds instead (a benchmark's
-failures).
+failures). The summary counts the episodes in which blue, and yellow, were tried again
+(`tried_again`: more than one approach before the cube rose).
 
 How the hand took hold of blue (`grasp`): at the first step any part of the hand touches it, the
 horizontal offset of blue's centre from the pinch point along the pinch axis (thumb pad to the
@@ -82,6 +84,9 @@ LIFT_M = 0.02
 HELD_M = 0.04
 """A cube whose centre is this close to the pinch point is in the hand."""
 DESCENT_HEIGHTS_MM = (80, 50, 25)
+APPROACH_IN_M, APPROACH_OUT_M = (0.02, 0.05), (0.05, 0.09)
+"""An approach to a resting cube begins where the pinch point comes within 2 cm of its axis and 5 cm
+above its centre and ends where it leaves 5 cm from the axis or 9 cm above."""
 
 
 def positions(states: np.ndarray) -> dict[str, np.ndarray]:
@@ -97,6 +102,23 @@ def positions(states: np.ndarray) -> dict[str, np.ndarray]:
 def carried(pinch: np.ndarray, cube: np.ndarray) -> np.ndarray:
     """Frames in which the cube is in the hand and lifted 2 cm off the table."""
     return (np.linalg.norm(pinch - cube, axis=1) < HELD_M) & (cube[:, 2] > CUBE_M / 2 + LIFT_M)
+
+
+def approaches(pinch: np.ndarray, cube: np.ndarray) -> int:
+    """How many times the pinch point came down to the cube while it rested (`APPROACH_IN_M`, left
+    again by `APPROACH_OUT_M`): 1 for a grasp taken at once, more for grasps tried again."""
+    horizontal = np.linalg.norm((pinch - cube)[:, :2], axis=1)
+    above = pinch[:, 2] - cube[:, 2]
+    resting = cube[:, 2] < CUBE_M / 2 + LIFT_M
+    near = resting & (horizontal < APPROACH_IN_M[0]) & (above < APPROACH_IN_M[1])
+    away = (horizontal > APPROACH_OUT_M[0]) | (above > APPROACH_OUT_M[1])
+    count, inside = 0, False
+    for n, a in zip(near, away):
+        if not inside and n:
+            count, inside = count + 1, True
+        elif inside and a:
+            inside = False
+    return count
 
 
 def in_hand_offset_mm(pinch: np.ndarray, cube: np.ndarray, frames: np.ndarray) -> float:
@@ -138,6 +160,7 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
         "in_hand_offset_mm": round(in_hand_offset_mm(pinch, blue, held), 1) if held.any() else None,
+        "blue_approaches": approaches(pinch[: lifted["blue"][0] + 1], blue[: lifted["blue"][0] + 1]) if len(lifted["blue"]) else approaches(pinch, blue),
         **released,
     }
     if anchors is not None:
@@ -196,6 +219,7 @@ def classify_yellow(states: np.ndarray, dt_s: float, anchors: list[str] | None =
         "blue_set_s": round(t0 * dt_s, 2),
         "yellow_lift_s": round((t0 + t_lift) * dt_s, 2) if t_lift < len(yellow) else None,
         "yellow_reach_mm": round(float(np.linalg.norm(pinch - yellow, axis=1)[: t_lift + 1].min()) * 1e3, 1),
+        "yellow_approaches": approaches(pinch[: t_lift + 1], yellow[: t_lift + 1]),
         "yellow_final_offset_mm": round(float(offset[-1]) * 1e3, 1),
         "yellow_final_height_mm": round(float(height[-1]) * 1e3, 1),
         "yellow_hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & yellow_in_hand)) * dt_s, 2),
@@ -580,7 +604,9 @@ def main() -> None:
                "median_carry_mm": float(np.median([r["carry_mm"] for r in rows if r["carry_mm"] is not None] or [np.nan])),
                "median_in_hand_offset_mm": float(np.median([r["in_hand_offset_mm"] for r in rows if r["in_hand_offset_mm"] is not None] or [np.nan])),
                "grasp": grasp_summary(rows),
-               "yellow_outcomes": dict(Counter(r["yellow"]["yellow_outcome"] for r in rows if r["yellow"]))}  # fmt: skip
+               "yellow_outcomes": dict(Counter(r["yellow"]["yellow_outcome"] for r in rows if r["yellow"])),
+               "tried_again": {"blue": sum(r["blue_approaches"] > 1 for r in rows),
+                               "yellow": sum(r["yellow"]["yellow_approaches"] > 1 for r in rows if r["yellow"])}}  # fmt: skip
     if colour_names:
         summary["carry_anchor"] = dict(sum((Counter(r["carry_anchor"]) for r in rows), Counter()))
     print(json.dumps(summary))

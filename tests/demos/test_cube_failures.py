@@ -36,6 +36,7 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     assert whole["outcome"] == "set_on_red" and whole["first_lifted"] == "blue"
     assert whole["blue_final_offset_mm"] < 8 and whole["closest_low_mm"] < 8
     assert whole["in_hand_offset_mm"] < 5  # the operator takes hold at the faces' centre
+    assert whole["blue_approaches"] == 1  # taken at once
     start_to_red_mm = np.linalg.norm(states[0, 3:5] - states[0, 10:12]) * 1e3  # red's and blue's starts
     assert whole["release_offset_mm"] < 8 and abs(whole["release_height_mm"]) < 5  # set down on red
     assert whole["carry_mm"] == pytest.approx(start_to_red_mm, abs=8)
@@ -71,6 +72,7 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     assert stage["yellow_outcome"] == "yellow_on_blue" and stage["yellow_final_offset_mm"] < 8
     assert abs(stage["yellow_release_height_mm"]) < 5 and stage["yellow_release_offset_mm"] < 8
     assert stage["blue_set_s"] < stage["yellow_lift_s"] and stage["yellow_reach_mm"] < 30
+    assert stage["yellow_approaches"] == 1
     assert stage["yellow_anchor"]["carry"] == {"red": int(script.carried(p["pinch"], p["yellow"]).sum())}
     t_lift = round(stage["yellow_lift_s"] / 0.05)
     assert yellow(states[:t_lift], 0.05)["yellow_outcome"] == "yellow_never_lifted"
@@ -81,6 +83,16 @@ def test_a_demonstration_sets_blue_on_red_and_its_beginning_is_not(tmp_path):
     missed = states.copy()
     missed[-5:, 17] += 0.03  # yellow off blue at the end, the tower standing
     assert yellow(missed, 0.05)["yellow_outcome"] == "yellow_off_target"
+
+
+def test_grasps_tried_again_count_as_more_approaches(tmp_path):
+    collect("CubeStack", 1, tmp_path / "raw", seed=0, source="operator", progress=False, grasp_miss_share=1.0)
+    episode = read_episode(episode_path(tmp_path / "raw", 0))
+    assert episode.success  # both first pinches closed over their cube, the second ones took hold
+    states = episode.arrays["observation.privileged_state"]
+    script = _script()
+    assert script.classify(states, 0.05)["blue_approaches"] == 2
+    assert script.classify_yellow(states, 0.05)["yellow_approaches"] == 2
 
 
 def test_the_operator_touches_blue_at_the_pinch_centre_and_a_shift_across_the_axis_reads_as_one():
