@@ -58,6 +58,20 @@ class WindowSpec:
         return {key: [d / fps for d in deltas] for key, deltas in self.delta_indices().items()}
 
 
+def mistake_windows(episode_index: np.ndarray, frame_index: np.ndarray, mistakes: Mapping[str, Sequence[Sequence[int]]],
+                    action_deltas: Sequence[int]) -> np.ndarray:  # fmt: skip
+    """Which frames' windows (bool, per frame) have an action target inside a mistaken span:
+    frame t of an episode with spans [a, b] (`operator_mistakes`, frames inclusive) is one where
+    t + min(deltas) <= b and t + max(deltas) >= a."""
+    out = np.zeros(len(frame_index), dtype=bool)
+    low, high = min(action_deltas), max(action_deltas)
+    for episode, spans in mistakes.items():
+        rows = episode_index == int(episode)
+        for a, b in spans:
+            out[rows] |= (frame_index[rows] + low <= b) & (frame_index[rows] + high >= a)
+    return out
+
+
 def check_lowpass_cutoff(cutoff_hz: float, fps: float) -> None:
     """A cutoff must lie strictly between 0 and the Nyquist frequency fps / 2."""
     if not 0 < cutoff_hz < fps / 2:

@@ -44,6 +44,10 @@ class TrainConfig:
         action_lowpass_hz: train on action targets low-passed at this cutoff (zero-phase,
             `data.lowpass_actions`); None keeps the recorded targets. For teleoperated demos, whose
             targets carry tremor and tracking noise above the few hertz of deliberate motion.
+        skip_mistakes: do not train on the windows whose action targets reach into a mistake the
+            operators made on purpose (the dataset's `operator_mistakes`, a misjudged grasp up to
+            where it is seen to fail; `vihateleop_envs.demos.operators.mistakes`): the policy
+            learns the recovery that follows, not the mistake.
     """
 
     steps: int = 2000
@@ -62,6 +66,7 @@ class TrainConfig:
     bf16: bool = False
     num_threads: int = 1
     action_lowpass_hz: float | None = None
+    skip_mistakes: bool = False
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "checkpoint_every", "log_every", "num_threads"):

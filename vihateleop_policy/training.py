@@ -53,7 +53,7 @@ from vihateleop_policy.configuration_vitac import (
     ACTION, ENV_STATE, LATCHED_CENTROIDS, POINT_CLOUD, POINT_RGB, STATE, TACTILE_POINTS, ViTacDiffusionConfig, policy_features,
 )
 from vihateleop_policy.device import resolve_device
-from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff
+from vihateleop_policy.data import RandomWindowSampler, WindowDataset, WindowSpec, check_lowpass_cutoff, mistake_windows
 from vihateleop_policy.contact_change import add_lagged_column
 from vihateleop_policy.grasp_memory import add_grasp_column
 from vihateleop_policy.train_config import (  # noqa: F401  (TrainConfig and friends are part of this module's API)
@@ -139,7 +139,7 @@ class Trainer:
         self._setup_processes(device)
         meta, provenance = _dataset_meta(dataset_root)
         inputs = self._configure_policy(meta, provenance, modality, policy_overrides)
-        self._load_data(dataset_root, meta, inputs)
+        self._load_data(dataset_root, meta, provenance, inputs)
         torch.manual_seed(self.train_cfg.seed)
         self.policy = ViTacDiffusionPolicy(self.policy_cfg).to(self.device)
         self.ema = copy.deepcopy(self.policy).eval()
@@ -160,6 +160,7 @@ class Trainer:
 
         self.run_config = {
             "dataset": str(Path(dataset_root).resolve()), "dataset_frames": len(self.dataset), "training_frames": len(self.train_frames),
+            "mistake_windows_skipped": self.mistake_windows_skipped,
             "dataset_fingerprint": dataset_fingerprint(dataset_root), "task": provenance.get("task"),
             "demo_seeds": provenance.get("seeds"), "demo_sources": provenance.get("sources"),
             "modality": modality, "device": self.device,
@@ -216,8 +217,9 @@ class Trainer:
             raise TrainingError(f"the policy settings cannot be written to a checkpoint's config.json: {exc}") from exc
         return inputs
 
-    def _load_data(self, dataset_root: str | Path, meta, inputs: dict) -> None:
-        """The in-memory windows, the held-out split, the step budget of `epochs`, the processors."""
+    def _load_data(self, dataset_root: str | Path, meta, provenance: dict[str, Any], inputs: dict) -> None:
+        """The in-memory windows, the held-out split (less the windows of operator mistakes with
+        `skip_mistakes`), the step budget of `epochs`, the processors."""
         from vihateleop_policy.processor_vitac import floor_min_max, make_vitac_diffusion_pre_post_processors
 
         spec = WindowSpec(
@@ -242,6 +244,14 @@ class Trainer:
             self.train_frames, self.holdout = holdout_frames(self.dataset.arrays["episode_index"], self.train_cfg.holdout_episodes)
         except ValueError as exc:
             raise TrainingError(f"train.holdout_episodes: {exc}") from exc
+        self.mistake_windows_skipped = 0
+        if self.train_cfg.skip_mistakes:
+            if "operator_mistakes" not in provenance:
+                logger.warning("train.skip_mistakes: %s records no operator mistakes; every window is trained on", dataset_root)
+            mistaken = mistake_windows(self.dataset.arrays["episode_index"], self.dataset.arrays["frame_index"],
+                                       provenance.get("operator_mistakes", {}), spec.action_deltas)  # fmt: skip
+            self.mistake_windows_skipped = int(mistaken[self.train_frames].sum())
+            self.train_frames = self.train_frames[~mistaken[self.train_frames]]
         if self.train_cfg.epochs is not None:
             steps = math.ceil(self.train_cfg.epochs * len(self.train_frames) / self.train_cfg.batch_size)
             self.train_cfg = replace(self.train_cfg, steps=steps)

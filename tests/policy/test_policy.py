@@ -225,6 +225,30 @@ def test_bad_inputs_are_clear_errors(tiny_dataset_without_tactile, tiny_dataset,
         Trainer(tiny_dataset, tmp_path / "h", "vision", unsaveable, FAST, "cpu")
 
 
+def test_skipping_mistakes_leaves_out_exactly_the_windows_that_reach_into_them(tiny_dataset, tmp_path):
+    import shutil
+
+    from vihateleop_policy.data import mistake_windows
+
+    deltas = list(range(-1, 7))  # n_obs_steps 2, horizon 8: the actions of t - 1 .. t + 6
+    episode, frame = np.repeat(np.arange(3), 20), np.tile(np.arange(20), 3)
+    skipped = mistake_windows(episode, frame, {"1": [[5, 9]], "2": [[0, 0], [19, 19]]}, deltas)
+    assert np.flatnonzero(skipped[20:40]).tolist() == list(range(0, 11))  # t - 1 <= 9 and t + 6 >= 5
+    assert not skipped[:20].any() and np.flatnonzero(skipped[40:]).tolist() == [0, 1, 13, 14, 15, 16, 17, 18, 19]
+    root = tmp_path / "data"
+    shutil.copytree(tiny_dataset, root)
+    (root / "meta" / "vihateleop_source.json").write_text(json.dumps({"operator_mistakes": {"1": [[5, 9]]}}))
+    config = dataclasses.replace(FAST, steps=2, checkpoint_every=2, log_every=1)
+    plain = Trainer(root, tmp_path / "plain", "vision", TINY_POLICY, config, "cpu")
+    skipping = Trainer(root, tmp_path / "skip", "vision", TINY_POLICY, dataclasses.replace(config, skip_mistakes=True), "cpu")
+    arrays = skipping.dataset.arrays
+    left_out = np.setdiff1d(plain.train_frames, skipping.train_frames)
+    assert (arrays["episode_index"][left_out] == 1).all() and arrays["frame_index"][left_out].tolist() == list(range(0, 11))
+    assert skipping.run_config["mistake_windows_skipped"] == 11 and plain.run_config["mistake_windows_skipped"] == 0
+    skipping.run(progress=False)  # trains from the other windows only
+    assert json.loads((tmp_path / "skip" / "config.json").read_text())["train"]["skip_mistakes"] is True
+
+
 def test_a_config_files_settings_save_and_load_back_with_two_anchor_objects(tmp_path):
     from lerobot.configs.policies import PreTrainedConfig
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from vihateleop_envs.demos.dataset_check import PROVENANCE_FILE, check, dataset_provenance
 from vihateleop_envs.demos.format import CorruptEpisodeError, Episode, list_episodes, read_episode
+from vihateleop_envs.demos.operators.mistakes import mistaken_steps
 from vihateleop_envs.errors import MissingExtraError, ViHaTeleopError
 from vihateleop_envs.extras import require
 from vihateleop_envs.files import UnsafeOutputError, check_output
@@ -204,20 +205,22 @@ def convert(
         shutil.rmtree(stale)
     staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
     try:
-        frames, seeds, sources = _write_dataset(staging, repo_id, kept, first, lerobot_features(first, with_images), raw_dir.name, progress)
+        frames, seeds, sources, mistakes = _write_dataset(staging, repo_id, kept, first, lerobot_features(first, with_images), raw_dir.name,
+                                                          progress)  # fmt: skip
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     task, control_dt_s = first.meta["task"], float(first.meta["control_dt_s"])
-    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources, control_dt_s)
+    _write_provenance(staging, raw_dir, kept, counts, task, seeds, sources, control_dt_s, mistakes)
     _publish(staging, out_dir)
     return {"out": str(out_dir), "repo_id": repo_id, "episodes": len(kept), "frames": frames, "skipped": counts, "task": task}
 
 
 def _write_dataset(root: Path, repo_id: str, kept: list[Path], first: Episode, features: dict[str, dict[str, Any]], name: str,
-                   progress: bool) -> tuple[int, list[int], list[str]]:  # fmt: skip
+                   progress: bool) -> tuple[int, list[int], list[str], dict[str, list[list[int]]]]:  # fmt: skip
     """The kept episodes as a LeRobot dataset at `root`, at the control rate of the first of them
-    (`first`, already read); returns (frames, episode seeds, episode sources)."""
+    (`first`, already read); returns (frames, episode seeds, episode sources, the operators'
+    mistaken steps by dataset episode index, for the episodes that have any)."""
     import datasets as hf_datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
@@ -229,7 +232,7 @@ def _write_dataset(root: Path, repo_id: str, kept: list[Path], first: Episode, f
     dataset = LeRobotDataset.create(
         repo_id, fps=round(1.0 / control_dt_s), features=features, root=root, robot_type=robot_type, use_videos=False, video_backend="pyav"
     )
-    frames, seeds, sources = 0, [], []
+    frames, seeds, sources, mistakes = 0, [], [], {}
     try:
         for path in tqdm(kept, desc=f"converting {name}", unit="ep", disable=not progress):
             episode = read_episode(path)
@@ -242,9 +245,12 @@ def _write_dataset(root: Path, repo_id: str, kept: list[Path], first: Episode, f
             frames += episode.n_steps
             seeds.append(int(episode.meta["seed"]))
             sources.append(episode.meta["source"])
+            spans = mistaken_steps(episode.meta.get("operator_events") or [], control_dt_s)
+            if spans:
+                mistakes[str(len(seeds) - 1)] = spans
     finally:
         dataset.finalize()
-    return frames, seeds, sources
+    return frames, seeds, sources, mistakes
 
 
 def _publish(staging: Path, out_dir: Path) -> None:
@@ -259,13 +265,17 @@ def _publish(staging: Path, out_dir: Path) -> None:
 
 
 def _write_provenance(root: Path, raw_dir: Path, kept: list[Path], counts: dict[str, int], task: str, seeds: list[int], sources: list[str],
-                      control_dt_s: float) -> None:  # fmt: skip
+                      control_dt_s: float, mistakes: dict[str, list[list[int]]]) -> None:  # fmt: skip
     """meta/vihateleop_source.json: which raw episodes made the dataset (relative names only), the
-    control period, and the task's point-cloud crop box (what the policy's clouds span)."""
+    control period, the task's point-cloud crop box (what the policy's clouds span) and, where
+    the operators made mistakes, their steps (`operator_mistakes`: dataset episode index ->
+    [first, last] frame spans, `operators.mistakes`)."""
     env = task_class(task)
     record = {"task": task, "raw_folder": raw_dir.name, "episodes": [p.name for p in kept], "seeds": seeds,
               "sources": sorted(set(sources)), "skipped": counts, "control_dt_s": control_dt_s,
               "crop_min_m": list(env.crop_min_m), "crop_max_m": list(env.crop_max_m)}  # fmt: skip
+    if mistakes:  # absent without: a dataset converted again from the same episodes keeps its fingerprint
+        record["operator_mistakes"] = mistakes
     (root / PROVENANCE_FILE).write_text(json.dumps(record, indent=2))
 
 

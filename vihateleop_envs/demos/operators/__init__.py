@@ -16,6 +16,7 @@ person would use (`demos/teleop_recording.py`).
 | `feedback` | the vibration channel: the session's haptic sinks, felt with a delay |
 | `base` | `SyntheticOperator` (an `OperatorInput`): intents -> wrist + keypoints; primitives |
 | `tasks` | the six task operators |
+| `mistakes` | the steps of an episode that were mistakes (a misjudged grasp), not to be learnt from |
 
 Collection: `vihateleop-collect --task EggTransfer --episodes 50 --source operator --haptics on|off
 --out datasets/raw/...` (`demos/collect.py`); by hand:
