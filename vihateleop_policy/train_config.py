@@ -45,9 +45,9 @@ class TrainConfig:
             `data.lowpass_actions`); None keeps the recorded targets. For teleoperated demos, whose
             targets carry tremor and tracking noise above the few hertz of deliberate motion.
         skip_mistakes: do not train on the windows whose action targets reach into a mistake the
-            operators made on purpose (the dataset's `operator_mistakes`, a misjudged grasp up to
-            where it is seen to fail; `vihateleop_envs.demos.operators.mistakes`): the policy
-            learns the recovery that follows, not the mistake.
+            operators made on purpose (the dataset's `operator_mistakes`: a misjudged grasp's
+            approach and close; `vihateleop_envs.demos.operators.mistakes`): the policy learns the
+            lift that shows the failure and the recovery that follows, not the mistake.
     """
 
     steps: int = 2000

@@ -233,15 +233,16 @@ def test_a_missed_grasp_is_seen_on_the_lift_and_taken_again(tmp_path, capped):
     # the first pinch closed over the cube and rose without it; the second carried it up
     assert blue[:failed, 2].max() < 0.03 and pinch[failed, 2] > blue[failed, 2] + 0.1
     assert blue[picked, 2] > 0.1 and np.linalg.norm(pinch[picked] - blue[picked]) < 0.02
-    # converted, the dataset names the mistake: from the misjudged attempt's start to the failure seen
+    # converted, the dataset names the mistake: from the misjudged attempt's start to the hand closed over the cube
     from vihateleop_envs.demos.convert import convert
     from vihateleop_envs.demos.dataset_check import dataset_provenance
 
     convert(tmp_path / "miss", tmp_path / "data", progress=False)
     [[first, last]] = dataset_provenance(tmp_path / "data")["operator_mistakes"]["0"]
-    assert (first, last) == (int(round(events[0]["t_s"] / dt_s)), failed)
-    assert (pinch[first:last, 2] - blue[first:last, 2]).min() > 0.035  # never down at the cube: closed 40 mm over it
-    assert (pinch[last:picked, 2] - blue[last:picked, 2]).min() < 0.01  # the recovery takes hold at its centre
+    [closed] = [e for e in episode.meta["operator_events"] if e["event"] == "closed" and events[0]["t_s"] <= e["t_s"] <= events[1]["t_s"]]
+    assert (first, last) == (int(round(events[0]["t_s"] / dt_s)), int(round(closed["t_s"] / dt_s)))
+    assert last < failed and (pinch[first:failed, 2] - blue[first:failed, 2]).min() > 0.035  # closed 40 mm over it, lifted
+    assert (pinch[failed:picked, 2] - blue[failed:picked, 2]).min() < 0.01  # the recovery takes hold at its centre
     with pytest.raises(ConfigError, match="grasp-miss-share must lie in"):
         collect("CubeStack", 1, tmp_path / "many", source="operator", progress=False, grasp_miss_share=1.5)
     with pytest.raises(ConfigError, match="settings of the operator source"):

@@ -39,9 +39,10 @@ a jammed tube stays put while the fingers slide down it), then lift, line up and
 demonstrations whose reaction to a jammed push comes from touch, not from a look afterwards;
 `--retry-align-tolerance-mm T` has them line up again that closely after a jam.
 `--grasp-miss-share P` has the operators misjudge the first attempt of a share P of their picks
-(`OperatorConfig.grasp_miss_share`): the pinch closes 40 mm too high (on air, over a 5 cm cube), the lift shows the object
-stayed down, and they open, rise and take hold again: demonstrations of the recovery from a
-failed grasp, which the operators otherwise rarely need.
+(`OperatorConfig.grasp_miss_share`): the pinch closes 40 mm too high (on air, over a 5 cm cube),
+the lift shows the object stayed down, and they open, rise and take hold again: demonstrations of
+the recovery from a failed grasp, which the operators otherwise rarely need; the converted
+dataset records the mistaken steps, which training can leave out (`train.skip_mistakes`).
 
 Episode i uses seed `seed + i` and lands in `<out>/episode_<i>.npz`. A run can be interrupted and
 started again with the same arguments: finished episodes are skipped, a corrupt one is reported

@@ -1,9 +1,9 @@
 description: >
   cpu-small-rgb-flange-anchored-place-latched-in-order-companded-held-3d-latch-set (configs/policy/experiments/cpu-small-rgb-flange-anchored-place-latched-in-order-companded-held-3d-latch-set.yaml)
   trained without the windows whose action targets reach into the operators' mistakes
-  (train.skip_mistakes): on demonstrations collected with --grasp-miss-share, the misjudged first
-  attempt of a grasp, up to where the lift shows it failed, is left out and the recovery that
-  follows (opening, rising, taking hold again) is kept.
+  (train.skip_mistakes): on demonstrations collected with --grasp-miss-share, the approach and
+  close of a grasp's misjudged first attempt are left out, and what follows (the lift that shows
+  it failed, opening, rising, taking hold again) is kept.
 policy:
   point_colour: true
   action_space: flange
