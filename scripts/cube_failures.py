@@ -24,11 +24,11 @@ Also per episode: the closest blue came to red's axis while within 1 cm of its s
 its axis) more than 1 cm above its stacked height (`hover_s`: hovering without setting down),
 and the median horizontal offset of blue's centre from the pinch point while it is carried
 (`in_hand_offset_mm`: how far off centre the policy took hold), and how many times the pinch
-point came down to blue before it rose (`blue_approaches`: more than 1, a grasp tried again). Where blue left the hand (the
-last step it was within 4 cm of the pinch point, after a carry): its horizontal offset from red's
-axis (`release_offset_mm`), its height above its stacked height (`release_height_mm`: dropped
-high, or set down) and how far it had been carried from where it started (`carry_mm`: a short
-carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
+point came down to blue before it rose (`blue_approaches`: more than 1, a grasp tried again).
+Where blue left the hand (the last step it was within 4 cm of the pinch point, after a carry):
+its horizontal offset from red's axis (`release_offset_mm`), its height above its stacked
+height (`release_height_mm`: dropped high, or set down) and how far it had been carried from
+where it started (`carry_mm`: a short carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
 the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET`
 prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles, with how high they carry
@@ -45,9 +45,10 @@ carried again before yellow rose), `tower_knocked` (blue off red before yellow r
 `yellow_never_lifted`, `yellow_still_held` (in the hand at the end), `yellow_on_blue` (on blue,
 blue on red, at the end), `tower_knocked_by_yellow` (blue off red at the end) or
 `yellow_off_target`; with the closest the pinch point came to yellow before it rose
-(`yellow_reach_mm`) and how many times it came down to it (`yellow_approaches`), yellow's release, hover and final offset from blue as blue's above, and for
-an anchored policy the anchors before yellow rose and while it was carried (`yellow_anchor`: the
-cube to set yellow on is blue). `--seeds 1000,1002` rolls out those seeds instead (a benchmark's
+(`yellow_reach_mm`) and how many times it came down to it (`yellow_approaches`), yellow's
+release, hover and final offset from blue as blue's above, and for an anchored policy the
+anchors before yellow rose and while it was carried (`yellow_anchor`: the cube to set yellow on
+is blue). `--seeds 1000,1002` rolls out those seeds instead (a benchmark's
 failures). The summary counts the episodes in which blue, and yellow, were tried again
 (`tried_again`: more than one approach before the cube rose).
 
@@ -140,6 +141,7 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
     held = carried(pinch, blue)
     final_offset = float(offset[-1])
     released = release(blue, red, height, in_hand, held)
+    until_lift = lifted["blue"][0] + 1 if len(lifted["blue"]) else len(blue)
     if first is not None and first[1] != "blue":
         outcome = "wrong_cube"
     elif not len(lifted["blue"]):
@@ -160,7 +162,7 @@ def classify(states: np.ndarray, dt_s: float, anchors: list[str] | None = None) 
         "closest_low_mm": round(float(offset[low].min()) * 1e3, 1) if low.any() else None,
         "hover_s": round(float(np.sum((offset < 0.03) & (height > 0.01) & in_hand)) * dt_s, 2),
         "in_hand_offset_mm": round(in_hand_offset_mm(pinch, blue, held), 1) if held.any() else None,
-        "blue_approaches": approaches(pinch[: lifted["blue"][0] + 1], blue[: lifted["blue"][0] + 1]) if len(lifted["blue"]) else approaches(pinch, blue),
+        "blue_approaches": approaches(pinch[:until_lift], blue[:until_lift]),
         **released,
     }
     if anchors is not None:
