@@ -28,8 +28,9 @@ point came down to blue before it rose (`blue_approaches`: more than 1, a grasp 
 Where blue left the hand (the last step it was within 4 cm of the pinch point, after a carry):
 its horizontal offset from red's axis (`release_offset_mm`), its height above its stacked
 height (`release_height_mm`: dropped high, or set down) and how far it had been carried from
-where it started (`carry_mm`: a short carry is a cube let go near its start). For an anchored policy, which cube anchored each step of
-the carry (`carry_anchor`: steps per colour): the cube to set blue on is red. `--demos DATASET`
+where it started (`carry_mm`: a short carry is a cube let go near its start). For an anchored
+policy, which cube anchored each step of the carry (`carry_anchor`: steps per colour): the cube
+to set blue on is red. `--demos DATASET`
 prints the same offset for the demonstrations of a LeRobot dataset recorded with the ground truth
 (`observation.environment_state`): the per-episode medians' quartiles, with how high they carry
 blue over red (`over_red_height_mm`); and the anchors of blue's and yellow's carries and
